@@ -3,7 +3,7 @@
 #   hil run bench_configs/sil_paper.yaml          # the proposed controller alone
 # Every key below has a default equal to what is written here; the file spells them out so
 # that it reads as the scenario. `hil check --resolved` prints every value, documented keys in
-# hil/scenario.py. Units are SI (m, s, rad, N, N m).
+# hil/config/scenario.py. Units are SI (m, s, rad, N, N m).
 name: sil_paper
 
 # How long, and the metrics window of Table 1: from the Eq. (18) switch at 50 s to the end, well

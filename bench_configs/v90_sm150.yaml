@@ -7,7 +7,7 @@
 # real bench swap the URLs (README "On the real bench"), e.g.
 #   --set 'devices.propeller.url=s7://192.168.0.1?rack=0&slot=1'
 #   --set 'devices.rudder.url=/dev/ttyUSB0?baud=115200&id=1'
-# Units are SI (m, s, rad, rad/s, N, N m). Keys: hil/scenario.py, hil/bench/settings.py,
+# Units are SI (m, s, rad, rad/s, N, N m). Keys: hil/config/scenario.py, hil/bench/settings.py,
 # the drivers' docstrings (drivers/s7/driver.py, drivers/feetech/driver.py).
 name: v90_sm150
 

@@ -2,7 +2,7 @@
 
 The supervisor redraws the dashboard a few times a second on the CPU it shares with the
 emulators, so a frame must be cheap. Measures one `Dashboard.update` (build + render + write to
-a terminal console) of :mod:`hil.dashboard`, and in the same run the same figures laid out as
+a terminal console) of :mod:`hil.bench.dashboard`, and in the same run the same figures laid out as
 nested rich Panels in a Table grid (the layout the dashboard started with) as the baseline.
 Prints p50/p99 [ms], the ratio, and the share of one CPU at 5 Hz and 10 Hz.
 
@@ -23,7 +23,7 @@ from rich.live import Live
 from rich.panel import Panel
 from rich.table import Table
 
-from hil.dashboard import Dashboard
+from hil.bench.dashboard import Dashboard
 
 SNAPSHOT: dict[str, Any] = {
     "t": 12.0, "duration_s": 30.0, "tick": 1200, "rate_hz": 100.0, "status": "running",
@@ -93,7 +93,7 @@ def main() -> None:
     def pct(values: list[float], q: float) -> float:
         return values[min(len(values) - 1, int(q * (len(values) - 1) + 0.5))] * 1e3
 
-    for name, times in (("hil.dashboard", ours), ("nested panels (baseline)", base)):
+    for name, times in (("hil.bench.dashboard", ours), ("nested panels (baseline)", base)):
         print(f"{name:26s} p50 {pct(times, 0.5):7.2f} ms  p99 {pct(times, 0.99):7.2f} ms")
     ratio = statistics.median(ours) / statistics.median(base)
     print(f"ratio (median, ours / baseline): {ratio:.2f}")

@@ -3,7 +3,7 @@ both devices exchanged every tick, at 100 Hz and 500 Hz (60 s each by default).
 
 For each rate it prints the overruns, the tick lateness p50/p99/max, each device's exchange
 latency and the CPU use of each process, and, as the baseline measured in the same run, the
-lateness of a bare :class:`hil.rt.PeriodicClock` loop (no work) with the same real-time
+lateness of a bare :class:`hil.realtime.clock.PeriodicClock` loop (no work) with the same real-time
 settings, with the ratio bench / bare. At 500 Hz the rudder's emulated bus runs at 1 Mbaud
 (at 115200 baud one servo exchange alone takes ~3 ms, longer than the 2 ms period).
 
@@ -29,7 +29,7 @@ HIL = str(Path(sys.executable).with_name("hil"))
 
 BARE_LOOP = textwrap.dedent("""
     import json, os, sys
-    from hil.rt import PeriodicClock, RealtimeRequest, configure_realtime, percentile
+    from hil.realtime.clock import PeriodicClock, RealtimeRequest, configure_realtime, percentile
     rate, seconds = float(sys.argv[1]), float(sys.argv[2])
     notices = configure_realtime(RealtimeRequest(fifo_priority=80, cpu=os.cpu_count() - 1,
                                                  lock_memory=True))

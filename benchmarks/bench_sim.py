@@ -2,7 +2,7 @@
 
     python benchmarks/bench_sim.py [--repeat N] [--controller NAME]
 
-Measures the 200 s Section 5 run at 1 kHz through ``hil.sim.simulate`` (controller + RK4
+Measures the 200 s Section 5 run at 1 kHz through ``hil.sim.loop.simulate`` (controller + RK4
 plant + disturbance + in-memory recording of every tick), and a bare loop of ``rk4_step`` on
 the same plant for the same number of steps. Prints medians over the repetitions, p50/p99 of
 the per-tick cost over the run's ~100 progress chunks, and the ratio tick / bare step.
@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 from controller import build_controller
-from hil.scenario import Scenario
-from hil.sim import simulate
+from hil.config.scenario import Scenario
+from hil.sim.loop import simulate
 from plant.model import Coefficients, rk4_step
 from plant.paths import build_path
 

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.config import load_config
-from hil.record import BackgroundTickWriter, TickWriter
-from hil.sim import TICK_COLUMNS, simulate
-from hil.simrun import CsvRecorder
+from hil.config.loader import load_config
+from hil.data.record import BackgroundTickWriter, TickWriter
+from hil.sim.loop import TICK_COLUMNS, simulate
+from hil.sim.run import CsvRecorder
 
 PAPER = Path(__file__).resolve().parents[1] / "bench_configs" / "sil_paper.yaml"
 

@@ -11,7 +11,7 @@ seconds, then reads the run directory back: ticks run against ticks planned, ove
 missed cycles, lateness p50/p99/max (also in the 2 s after each fault against the rest of the
 run: the ratio is the fault's cost), faults scheduled / injected / detected with the detection
 delays, and rows lost (must be 0: a contiguous ``tick`` column as long as ``metrics.json``
-says). ``--matrix`` prints, for each entry of :data:`hil.faults.REFERENCE_FAULTS`, the exit
+says). ``--matrix`` prints, for each entry of :data:`hil.bench.faults.REFERENCE_FAULTS`, the exit
 code, status, detection delay and stop delay against the documented ones.
 """
 
@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from hil.faults import REFERENCE_FAULTS, audit_run
+from hil.bench.faults import REFERENCE_FAULTS, audit_run
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "bench_configs" / "v90_sm150.yaml"

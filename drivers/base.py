@@ -24,7 +24,7 @@ from collections.abc import Mapping
 from types import TracebackType
 from typing import Any, ClassVar, Self
 
-from hil.errors import DeviceConnectionError, DeviceError, DeviceTimeoutError, ProtocolError
+from drivers.errors import DeviceConnectionError, DeviceError, DeviceTimeoutError, ProtocolError
 
 LATENCY_WINDOW = 8192
 """How many recent exchange latencies a device keeps for its percentiles."""

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from multiprocessing.connection import Connection
 from typing import Any
 
-from hil.errors import DeviceConnectionError, HilError
+from drivers.errors import DeviceConnectionError, HilError
 
 START_TIMEOUT_S = 20.0
 """How long the child may take to import, bind and report its address [s]."""

@@ -18,7 +18,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from drivers.base import Device
-from hil.errors import BackendNotAvailable, ConfigError
+from drivers.errors import BackendNotAvailable, ConfigError
 
 #: scheme -> (module, class). Each class has ``from_url(url, name, options) -> Device``.
 BACKENDS: dict[str, tuple[str, str]] = {

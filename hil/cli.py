@@ -30,7 +30,7 @@ from rich.progress import (
 from rich.table import Table
 
 from controller.spec import CONTROLLER_NAMES
-from hil.config import Config, check_devices, load_config
+from hil.config.loader import Config, check_devices, load_config
 from hil.errors import ConfigError, HilError
 
 EXIT_INTERRUPTED = 130
@@ -88,7 +88,7 @@ def _cli_overrides(args: argparse.Namespace) -> list[str]:
 
 def _out_dir(args: argparse.Namespace, name: str) -> Path:
     """``--out`` if given (created), else a fresh ``runs/<timestamp>-<name>``."""
-    from hil.record import make_run_dir
+    from hil.data.record import make_run_dir
 
     target = args.out or RUNS_DIR
     try:
@@ -167,10 +167,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.fault:
         raise ConfigError("--fault", "used with a config that has devices (a bench run)",
                           args.fault[0], config.file)
-    from hil.config import to_data
-    from hil.record import METRICS_FILE, read_json
-    from hil.report import RunData, draw_figures
-    from hil.simrun import run_to_dir
+    from hil.config.loader import to_data
+    from hil.data.record import METRICS_FILE, read_json
+    from hil.data.report import RunData, draw_figures
+    from hil.sim.run import run_to_dir
 
     console, err_console = Console(), Console(stderr=True)
     run_dir = _out_dir(args, config.name)
@@ -191,7 +191,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """``hil compare``: the three controllers on one scenario, Table 1 beside the paper's."""
-    from hil.compare import inputs_table, run_comparison, table1
+    from hil.sim.compare import inputs_table, run_comparison, table1
 
     config = _load(args, _cli_overrides(args))
     console, err_console = Console(), Console(stderr=True)
@@ -228,13 +228,13 @@ def claim_lines(claims: dict[str, Any]) -> list[str]:
 
 def cmd_check(args: argparse.Namespace) -> int:
     """``hil check``: validate a config (and its devices and faults) without running it."""
-    from hil.config import to_yaml
+    from hil.config.loader import to_yaml
 
     config = _load(args)
     lines = check_devices(config)
     if config.faults or config.devices:
         try:
-            faults = importlib.import_module("hil.faults")
+            faults = importlib.import_module("hil.bench.faults")
         except ModuleNotFoundError:
             faults = None
         if faults is not None:
@@ -277,9 +277,9 @@ def scenario_line(config: Config) -> str:
 def cmd_report(args: argparse.Namespace) -> int:
     """``hil report``: redraw the figures of a run directory, or the overlaid figures of a
     comparison directory, from its files."""
-    from hil.compare import COMPARISON_FILE, redraw_comparison
-    from hil.record import TICKS_FILE
-    from hil.report import redraw
+    from hil.data.record import TICKS_FILE
+    from hil.data.report import redraw
+    from hil.sim.compare import COMPARISON_FILE, redraw_comparison
 
     run_dir = Path(args.run_dir)
     written: list[Path] = []
@@ -287,7 +287,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         written += redraw_comparison(run_dir)  # one run's own: hil report RUN_DIR/NAME
     elif (run_dir / TICKS_FILE).is_file():
         written += redraw(run_dir)
-        bench_figures = _optional("hil.bench_figures")
+        bench_figures = _optional("hil.data.bench_figures")
         if bench_figures is not None:
             written += bench_figures.draw_bench_figures(run_dir)
     else:
@@ -308,7 +308,7 @@ def _optional(module: str) -> Any:
 def cmd_emulate(args: argparse.Namespace) -> int:
     """``hil emulate``: serve the config's ``emu://`` devices in this process until stopped."""
     from drivers.registry import EMULATORS, load
-    from hil.config import emulator_model
+    from hil.config.loader import emulator_model
 
     config = _load(args)
     emulated = {name: spec for name, spec in config.devices.items()
@@ -348,7 +348,7 @@ def cmd_emulate(args: argparse.Namespace) -> int:
 
 def cmd_probe(args: argparse.Namespace) -> int:
     """``hil probe``: open each device, show its identity and feedback, command nothing."""
-    probe = importlib.import_module("hil.probe")
+    probe = importlib.import_module("hil.bench.probe")
     config = _load(args)
     try:
         probe.probe_devices(config.devices, args.only, Console())

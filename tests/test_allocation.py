@@ -116,7 +116,7 @@ def test_the_default_bench_rudder_reaches_the_papers_yaw_moment_limit_at_u_d() -
 def test_the_shipped_bench_config_gives_its_device_limits_to_the_allocation() -> None:
     from pathlib import Path
 
-    from hil.config import load_config
+    from hil.config.loader import load_config
 
     path = Path(__file__).resolve().parents[1] / "bench_configs" / "v90_sm150.yaml"
     config = load_config(path, ["devices.propeller.limits.max_speed_rad_s=200.0",

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.bench_figures import (
+from hil.data.bench_figures import (
     ANGLE_ACTUAL,
     ANGLE_SETPOINT,
     DEVICE_COLUMNS,

@@ -14,8 +14,8 @@ import yaml
 from bench_fakes import BACKENDS
 
 from hil.bench.runner import run_bench
-from hil.config import resolve
-from hil.record import read_events, read_json
+from hil.config.loader import resolve
+from hil.data.record import read_events, read_json
 
 
 def _config(duration_s: float, propeller: str = "lag://speed_rad_s?tau=0.05",

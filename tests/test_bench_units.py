@@ -13,7 +13,7 @@ from hil.bench.exchange import BackgroundExchange, attempt
 from hil.bench.layout import tick_columns
 from hil.bench.safety import OverrunStorm, close_all, make_safe
 from hil.bench.settings import BenchSettings, check_settings, settings_of
-from hil.config import resolve
+from hil.config.loader import resolve
 from hil.errors import ConfigError, DeviceConnectionError
 
 
@@ -136,7 +136,7 @@ def test_device_rates_must_name_a_device_and_divide_the_control_rate() -> None:
 
 
 def test_the_tick_table_adds_setpoints_actuals_lateness_and_latencies() -> None:
-    from hil.sim import TICK_COLUMNS
+    from hil.sim.loop import TICK_COLUMNS
 
     columns = tick_columns(["propeller", "rudder"])
     assert columns[: len(TICK_COLUMNS)] == TICK_COLUMNS

@@ -16,9 +16,9 @@ import pytest
 import yaml
 
 from hil.cli import main
-from hil.compare import PAPER_TABLE1
-from hil.record import read_events, read_json
-from hil.report import read_ticks
+from hil.data.record import read_events, read_json
+from hil.data.report import read_ticks
+from hil.sim.compare import PAPER_TABLE1
 
 pytestmark = pytest.mark.usefixtures("matplotlib_fonts_loaded")
 

@@ -13,11 +13,11 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil import config as config_module
 from hil.cli import main
-from hil.config import load_config, resolve, to_yaml
+from hil.config import loader as config_module
+from hil.config.loader import load_config, resolve, to_yaml
+from hil.config.overrides import apply_overrides
 from hil.errors import ConfigError
-from hil.overrides import apply_overrides
 
 PAPER = Path(__file__).resolve().parents[1] / "bench_configs" / "sil_paper.yaml"
 

@@ -9,7 +9,7 @@ from typing import Any
 from rich.console import Console
 from rich.text import Text
 
-from hil.dashboard import RAD_S_TO_RPM, Dashboard, live_enabled, render_dashboard
+from hil.bench.dashboard import RAD_S_TO_RPM, Dashboard, live_enabled, render_dashboard
 
 SNAPSHOT: dict[str, Any] = {
     "t": 12.0, "duration_s": 30.0, "tick": 1200, "rate_hz": 100.0, "status": "running",

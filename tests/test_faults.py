@@ -13,9 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from drivers.base import DeviceStats
-from hil.config import DeviceSpec
-from hil.errors import ConfigError, DeviceConnectionError
-from hil.faults import (
+from hil.bench.faults import (
     DEVICE_KINDS,
     KILL_EMULATOR,
     WATCH_HORIZON_S,
@@ -31,7 +29,9 @@ from hil.faults import (
     parse_fault,
     parse_fault_entry,
 )
-from hil.record import RunRecorder
+from hil.config.loader import DeviceSpec
+from hil.data.record import RunRecorder
+from hil.errors import ConfigError, DeviceConnectionError
 
 DEVICES = {"rudder": {"url": "emu://sm150"}, "propeller": {"url": "emu://v90?x=1"},
            "real": {"url": "/dev/ttyUSB0?baud=115200&id=1"}}

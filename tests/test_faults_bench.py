@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hil.bench.faults import REFERENCE_FAULTS, RUN_FILES, Expected, RunAudit, audit_run
 from hil.cli import main
-from hil.faults import REFERENCE_FAULTS, RUN_FILES, Expected, RunAudit, audit_run
-from hil.record import read_events, read_json
+from hil.data.record import read_events, read_json
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "bench_configs" / "v90_sm150.yaml"
@@ -137,7 +137,7 @@ def test_every_fault_kind_meets_its_documented_reaction(
 
 def test_run_files_are_what_the_recorder_writes() -> None:
     """The audit's idea of a complete run directory is the recorder's."""
-    from hil import record
+    from hil.data import record
 
     assert set(RUN_FILES) == {record.CONFIG_FILE, record.TICKS_FILE, record.EVENTS_FILE,
                               record.METRICS_FILE}

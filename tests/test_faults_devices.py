@@ -1,4 +1,5 @@
-"""Every device fault kind, injected through hil.faults (spec, scheduler, dispatcher) into a real
+"""Every device fault kind, injected through hil.bench.faults (spec, scheduler, dispatcher) into a
+real
 emulator, seen by the production driver over the real transport, ticking at 100 Hz: the first
 layer of the bench's reaction (docs/faults.md) and its detection bound, in milliseconds per
 kind. The bench's own layers (error budget, safe stop) are in test_faults_bench.py.
@@ -21,6 +22,7 @@ from drivers.feetech.driver import SmsServo
 from drivers.feetech.emulator import SmsServoEmulator
 from drivers.s7.driver import S7Drive
 from drivers.s7.emulator import V90Emulator
+from hil.bench.faults import FaultDispatcher, FaultInjector, load_faults
 from hil.errors import (
     DeviceConnectionError,
     DeviceError,
@@ -28,7 +30,6 @@ from hil.errors import (
     DeviceTimeoutError,
     HeartbeatLostError,
 )
-from hil.faults import FaultDispatcher, FaultInjector, load_faults
 
 PERIOD_S = 0.01
 MARGIN_S = 0.05

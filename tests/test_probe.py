@@ -15,10 +15,10 @@ from rich.console import Console
 
 from drivers.feetech.emulator import SmsServoEmulator
 from drivers.s7.emulator import V90Emulator
+from hil.bench.probe import format_value, probe_devices
 from hil.cli import main
-from hil.config import DeviceSpec
+from hil.config.loader import DeviceSpec
 from hil.errors import ConfigError
-from hil.probe import format_value, probe_devices
 
 SERVO = {"initial_position_rad": 0.3, "voltage_v": 11.7, "temperature_c": 41.0}
 """Off centre, with unusual supply readings: what the probe shows must come from the servo."""

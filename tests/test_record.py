@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.record import (
+from hil.data.record import (
     BackgroundTickWriter,
     EventLog,
     RunRecorder,
@@ -24,7 +24,7 @@ from hil.record import (
     read_events,
     read_json,
 )
-from hil.report import read_ticks
+from hil.data.report import read_ticks
 
 
 def rows_on_disk(path: Path) -> list[str]:
@@ -91,7 +91,7 @@ def test_a_row_of_the_wrong_width_is_refused(tmp_path: Path) -> None:
 
 _WRITER = textwrap.dedent("""
     import sys, time
-    from hil import record
+    from hil.data import record
     w = getattr(record, sys.argv[2])(sys.argv[1], ["tick", "mono"])
     child = getattr(w, "_child", None)
     print(child.pid if child else 0, flush=True)

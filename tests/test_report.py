@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.record import TickWriter, write_json
-from hil.report import FIGURES, envelope, find_limits, read_ticks, redraw
-from hil.sim import COLUMN_UNITS, TICK_COLUMNS
+from hil.data.record import TickWriter, write_json
+from hil.data.report import FIGURES, envelope, find_limits, read_ticks, redraw
+from hil.sim.loop import COLUMN_UNITS, TICK_COLUMNS
 
 pytestmark = pytest.mark.usefixtures("matplotlib_fonts_loaded")
 

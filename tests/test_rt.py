@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from hil.rt import PeriodicClock, RealtimeRequest, configure_realtime, percentile
+from hil.realtime.clock import PeriodicClock, RealtimeRequest, configure_realtime, percentile
 
 
 class SimulatedTime:
@@ -160,7 +160,7 @@ def test_refused_requests_give_one_line_notices() -> None:
 def test_timer_slack_is_set_to_one_nanosecond() -> None:
     out = _in_subprocess("""
         import ctypes
-        from hil.rt import RealtimeRequest, configure_realtime
+        from hil.realtime.clock import RealtimeRequest, configure_realtime
         libc = ctypes.CDLL(None)
         before = libc.prctl(30, 0, 0, 0, 0)  # PR_GET_TIMERSLACK
         notices = configure_realtime(RealtimeRequest(timer_slack=True))
@@ -174,7 +174,7 @@ def test_timer_slack_is_set_to_one_nanosecond() -> None:
 def test_fifo_and_affinity_apply_to_the_calling_process_or_give_a_notice() -> None:
     out = _in_subprocess("""
         import os
-        from hil.rt import RealtimeRequest, configure_realtime
+        from hil.realtime.clock import RealtimeRequest, configure_realtime
         notices = configure_realtime(RealtimeRequest(fifo_priority=10, cpu=0, timer_slack=False))
         fifo = os.sched_getscheduler(0) == os.SCHED_FIFO
         print(len(notices), fifo, sorted(os.sched_getaffinity(0)))

@@ -10,8 +10,8 @@ import pytest
 from controller import CONTROLLERS, build_controller
 from controller.base import OUTPUT_FIELDS, ControlOutput
 from controller.spec import ControllerSpec, ModelScale
-from hil.scenario import Scenario
-from hil.sim import COLUMN_UNITS, TICK_COLUMNS, simulate, tick_row
+from hil.config.scenario import Scenario
+from hil.sim.loop import COLUMN_UNITS, TICK_COLUMNS, simulate, tick_row
 from plant.params import InputLimits, State, VehicleParams
 from plant.paths import PathSpec, build_path
 

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.config import load_config
-from hil.scenario import Scenario
-from hil.sim import SimResult, simulate
+from hil.config.loader import load_config
+from hil.config.scenario import Scenario
+from hil.sim.loop import SimResult, simulate
 
 SIL_PAPER = Path(__file__).resolve().parents[1] / "bench_configs" / "sil_paper.yaml"
 NAMES = ("proposed", "backstepping", "sliding_mode")

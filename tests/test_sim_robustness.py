@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from controller.spec import ModelScale
-from hil.scenario import InitialState, LineSpec, PathSpec, Scenario
-from hil.sim import SimResult, simulate
+from hil.config.scenario import InitialState, LineSpec, PathSpec, Scenario
+from hil.sim.loop import SimResult, simulate
 from plant.paths import CircleSpec
 
 POSES = {

@@ -34,6 +34,15 @@ from urllib.parse import parse_qsl
 import serial
 
 from drivers.base import Device
+from drivers.errors import (
+    ConfigError,
+    DeviceConfigError,
+    DeviceConnectionError,
+    DeviceError,
+    DeviceFaultError,
+    DeviceTimeoutError,
+    ProtocolError,
+)
 from drivers.feetech import protocol as sms
 from drivers.feetech.memory import (
     BAUD_RATES,
@@ -51,15 +60,6 @@ from drivers.feetech.memory import (
     VOLTAGE_UNIT_V,
 )
 from drivers.feetech.protocol import ChecksumError, ServoError, WrongIdError
-from hil.errors import (
-    ConfigError,
-    DeviceConfigError,
-    DeviceConnectionError,
-    DeviceError,
-    DeviceFaultError,
-    DeviceTimeoutError,
-    ProtocolError,
-)
 
 QUERY_KEYS = ("baud", "id")
 OPTION_KEYS = ("url", "emulator", "zero_offset_rad", "direction", "limits", "retries",

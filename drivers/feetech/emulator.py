@@ -23,6 +23,7 @@ import tty
 from collections.abc import Mapping
 from typing import Any
 
+from drivers.errors import ConfigError
 from drivers.feetech import protocol as sms
 from drivers.feetech.memory import (
     ACCELERATION_UNIT,
@@ -39,7 +40,6 @@ from drivers.feetech.memory import (
     writable,
 )
 from drivers.feetech.protocol import Instruction, Packet, ServoError
-from hil.errors import ConfigError
 
 OPTIONS: Mapping[str, tuple[type, Any, str]] = {
     "id": (int, 1, "servo id 0..253"),

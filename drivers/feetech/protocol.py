@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from enum import IntEnum, IntFlag
 from typing import Literal
 
-from hil.errors import ProtocolError
+from drivers.errors import ProtocolError
 
 ByteOrder = Literal["little", "big"]
 

@@ -10,7 +10,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from hil.errors import ConfigError
+from drivers.errors import ConfigError
 
 
 def mapping(value: Any, key: str) -> Mapping[str, Any]:

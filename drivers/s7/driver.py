@@ -40,12 +40,7 @@ from snap7.type import Area
 from snap7.type import Block as S7BlockType
 
 from drivers.base import Device
-from drivers.s7 import profidrive as pd
-from drivers.s7.config import flag, mapping, number, only_keys
-from drivers.s7.plc import HEARTBEAT_MASK
-from drivers.s7.tags import Block, TagMap
-from drivers.s7.v90 import RPM
-from hil.errors import (
+from drivers.errors import (
     ConfigError,
     DeviceConfigError,
     DeviceConnectionError,
@@ -55,6 +50,11 @@ from hil.errors import (
     HeartbeatLostError,
     ProtocolError,
 )
+from drivers.s7 import profidrive as pd
+from drivers.s7.config import flag, mapping, number, only_keys
+from drivers.s7.plc import HEARTBEAT_MASK
+from drivers.s7.tags import Block, TagMap
+from drivers.s7.v90 import RPM
 
 OPTIONS = ("url", "emulator", "tags", "limits", "heartbeat", "timeout_s", "reconnect")
 URL_FORM = "s7://HOST[:PORT]?rack=R&slot=S (rack 0..7, slot 0..31; S7-1200: rack=0&slot=1)"

@@ -44,11 +44,11 @@ from snap7.datatypes import S7Area
 from snap7.server import EVC_DATA_READ, EVC_DATA_WRITE, Server
 from snap7.type import SrvArea, SrvEvent
 
+from drivers.errors import ConfigError, DeviceConnectionError
 from drivers.s7.config import flag, integer, mapping, number, only_keys
 from drivers.s7.plc import PlcProgram
 from drivers.s7.tags import TagMap
 from drivers.s7.v90 import RPM, V90Drive, V90Params
-from hil.errors import ConfigError, DeviceConnectionError
 from plant.propeller import PropellerParams, load_torque_nm
 
 HOST = "127.0.0.1"

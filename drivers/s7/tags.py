@@ -29,8 +29,8 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
+from drivers.errors import ConfigError
 from drivers.s7.config import integer, mapping, number, only_keys
-from hil.errors import ConfigError
 
 MAX_BLOCK_BYTES = 200
 """Largest block that fits one S7 PDU of 240 bytes (the S7-1200's) with its headers."""

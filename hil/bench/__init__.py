@@ -2,7 +2,7 @@
 
 ``hil run CONFIG`` hands a config with ``devices:`` to :func:`hil.bench.runner.run_bench`; the
 ``bench:`` section is :class:`hil.bench.settings.BenchSettings` (registered with the config
-loader in :data:`hil.config.SECTIONS`). How it works: ``docs/bench.md``.
+loader in :data:`hil.config.loader.SECTIONS`). How it works: ``docs/bench.md``.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ from __future__ import annotations
 import signal
 from types import FrameType
 
-from hil.rt import die_with_parent
+from hil.realtime.clock import die_with_parent
 
 
 def enter_child(supervisor_pid: int) -> list[int] | None:

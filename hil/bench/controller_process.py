@@ -5,7 +5,8 @@ of this process), then ask for SCHED_FIFO / affinity / mlockall (and FIFO for th
 threads), report ready, wait for the supervisor's ``go`` and its start time ``t0``; build the
 controller, then enable the drives and keep their links alive until ``t0``.
 
-Each tick, on the spinning :class:`hil.rt.PeriodicClock`: read the plant state (seqlock),
+Each tick, on the spinning :class:`~hil.realtime.clock.PeriodicClock`: read the plant state
+(seqlock),
 ``controller.step``, allocate (tau_u, tau_r) to a propeller speed and a rudder angle setpoint,
 exchange with each device due this tick (the rudder's in a worker thread, overlapping the
 propeller's: :mod:`hil.bench.exchange`), publish the reported speed and angle to the plant,
@@ -44,14 +45,14 @@ from hil.bench.layout import (
 )
 from hil.bench.safety import OverrunStorm, close_all, make_safe
 from hil.errors import DeviceError, DeviceFaultError, HeartbeatLostError, HilError
-from hil.rt import (
+from hil.realtime.clock import (
     PeriodicClock,
     RealtimeRequest,
     configure_realtime,
     cpu_index,
     fifo_for_process,
 )
-from hil.shm import RowRing, SeqlockBlock, WordBlock
+from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
 
 GO_POLL_S = 0.001
 
@@ -306,7 +307,7 @@ class ControlLoop:
     def loop(self) -> None:
         """The control ticks, until a stop condition (see the module docstring)."""
         from controller import build_controller
-        from hil.faults import FaultDispatcher, FaultInjector, ProcessHooks
+        from hil.bench.faults import FaultDispatcher, FaultInjector, ProcessHooks
         from plant.paths import build_path
 
         job, settings, outbox = self.job, self.settings, self.outbox
@@ -472,14 +473,14 @@ def _counters(device: Device) -> dict[str, int]:
 
 def _column_getters() -> tuple[Callable[[Any], tuple[float, ...]],
                                Callable[[Any], tuple[float, ...]]]:
-    """attrgetters of the controller output in tick-column order (from :mod:`hil.sim`)."""
-    from hil import sim
+    """attrgetters of the controller output in tick-column order (from :mod:`hil.sim.loop`)."""
+    from hil.sim import loop
 
-    return sim._get_a, sim._get_b  # noqa: SLF001 - the one definition of the column order
+    return loop._get_a, loop._get_b  # noqa: SLF001 - the one definition of the column order
 
 
 def _index(name: str) -> int:
-    from hil.sim import TICK_COLUMNS
+    from hil.sim.loop import TICK_COLUMNS
 
     return TICK_COLUMNS.index(name)
 

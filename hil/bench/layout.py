@@ -8,8 +8,8 @@ Four blocks (see ``docs/bench.md``):
   reported, which the plant turns into forces;
 - ``words`` (:data:`WORDS`, one writer per word): start time, go/stop requests, process states,
   heartbeats, overrun counters;
-- ``ring`` (:class:`hil.shm.RowRing`): one row of :func:`tick_columns` per control tick, from
-  the controller to the supervisor's recorder.
+- ``ring`` (:class:`~hil.realtime.shm.RowRing`): one row of :func:`tick_columns` per control tick,
+  from the controller to the supervisor's recorder.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from enum import IntEnum
 from typing import Any
 
 from hil.bench.settings import BENCH_DEVICES, BenchSettings
-from hil.shm import Layout
+from hil.realtime.shm import Layout
 
 SPEED_SETPOINT = "speed_sp_rad_s"
 SPEED_ACTUAL = "speed_rad_s"
@@ -80,7 +80,7 @@ def device_latency_column(name: str) -> str:
 def tick_columns(device_names: Sequence[str]) -> tuple[str, ...]:
     """The columns of a bench ``ticks.csv``: the simulation's, then setpoints and actuals,
     tick lateness and each device's exchange latency."""
-    from hil.sim import TICK_COLUMNS
+    from hil.sim.loop import TICK_COLUMNS
 
     return (TICK_COLUMNS + (SPEED_SETPOINT, SPEED_ACTUAL, ANGLE_SETPOINT, ANGLE_ACTUAL, LATENESS)
             + tuple(device_latency_column(n) for n in device_names))
@@ -103,12 +103,12 @@ class BenchJob:
     """What a bench child process needs: picklable, passed at spawn."""
 
     config: Any
-    """The resolved :class:`hil.config.Config`."""
+    """The resolved :class:`hil.config.loader.Config`."""
     settings: BenchSettings
     shm: ShmNames
     duration_s: float
     supervisor_pid: int
     faults: list[Any] = field(default_factory=list)
-    """Validated :class:`hil.faults.FaultSpec` list, applied by the controller."""
+    """Validated :class:`hil.bench.faults.FaultSpec` list, applied by the controller."""
     extra_backends: Mapping[str, tuple[str, str]] = field(default_factory=dict)
     """Backends to add to :data:`drivers.registry.BACKENDS` in the controller (tests)."""

@@ -21,13 +21,13 @@ from multiprocessing.connection import Connection
 from hil.bench.actuation import build_actuation
 from hil.bench.child import enter_child
 from hil.bench.layout import FEEDBACK, STATE, WORDS, BenchJob, ProcState
-from hil.rt import (
+from hil.realtime.clock import (
     PeriodicClock,
     RealtimeRequest,
     configure_realtime,
     cpu_index,
 )
-from hil.shm import SeqlockBlock, WordBlock
+from hil.realtime.shm import SeqlockBlock, WordBlock
 
 GO_POLL_S = 0.001
 """Sleep between two looks at the ``go`` word while waiting for the start [s]."""

@@ -20,8 +20,8 @@ import numpy as np
 from hil.bench.layout import LATENESS, device_latency_column
 from hil.bench.settings import BenchSettings, check_settings, settings_of
 from hil.bench.supervisor import Outcome, Supervisor
+from hil.data.record import RunRecorder, make_run_dir
 from hil.errors import ConfigError
-from hil.record import RunRecorder, make_run_dir
 
 RUNS_DIR = "runs"
 
@@ -32,7 +32,7 @@ def _arg(args: Any, name: str, default: Any = None) -> Any:
 
 
 def run_bench(config: Any, args: Any = None) -> int:
-    """Run ``config`` (a :class:`hil.config.Config` with devices) on the bench in real time.
+    """Run ``config`` (a :class:`hil.config.loader.Config` with devices) on the bench in real time.
 
     ``args`` is the CLI's namespace; used: ``out`` (the run directory; default a new
     ``runs/<time>-<name>``), ``duration`` [s] (else ``bench.duration_s``, else the scenario's),
@@ -52,7 +52,7 @@ def run_bench(config: Any, args: Any = None) -> int:
         run_dir.mkdir(parents=True, exist_ok=True)
     else:
         run_dir = make_run_dir(RUNS_DIR, config.name)
-    from hil.config import to_yaml
+    from hil.config.loader import to_yaml
 
     recorder = RunRecorder(run_dir, _columns(config))
     recorder.write_config(to_yaml(config))
@@ -98,14 +98,14 @@ def _columns(config: Any) -> tuple[str, ...]:
 def _faults(config: Any, cli_specs: list[str]) -> list[Any]:
     if not config.faults and not cli_specs:
         return []
-    from hil.faults import load_faults
+    from hil.bench.faults import load_faults
 
     return load_faults(config.faults, cli_specs, config.devices)
 
 
 def _dashboard(config: Any, args: Any) -> Any | None:
     try:
-        from hil.dashboard import Dashboard
+        from hil.bench.dashboard import Dashboard
     except ImportError:
         return None
     dashboard = Dashboard.for_cli(f"hil bench: {config.name}", bool(_arg(args, "no_live", False)))
@@ -181,8 +181,8 @@ def _sim_metrics(config: Any, rows: np.ndarray, columns: tuple[str, ...], rate: 
 def _draw_figures(run_dir: Path) -> None:
     """The run's figures (``hil report`` can redraw them); a plotting failure is a notice."""
     try:
-        from hil.bench_figures import draw_bench_figures
-        from hil.report import redraw
+        from hil.data.bench_figures import draw_bench_figures
+        from hil.data.report import redraw
 
         redraw(run_dir)               # the simulation's figures (Figures 2-7)
         draw_bench_figures(run_dir)   # the semi-physical ones (Figures 13-15)

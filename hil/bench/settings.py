@@ -99,7 +99,7 @@ def settings_of(section: Any) -> BenchSettings:
     (registered section), kept it as a mapping, or it is absent."""
     if isinstance(section, BenchSettings):
         return section
-    from hil import schema
+    from hil.config import schema
 
     built: BenchSettings = schema.build(BenchSettings, section, "bench")
     return built

@@ -36,8 +36,8 @@ from hil.bench.layout import (
 )
 from hil.bench.plant_process import plant_main
 from hil.bench.settings import BenchSettings
-from hil.record import RunRecorder
-from hil.shm import RowRing, SeqlockBlock, WordBlock
+from hil.data.record import RunRecorder
+from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
 
 POLL_S = 0.05
 """Period of the supervisor's watch [s]: rows, events, liveness, dashboard."""

@@ -27,7 +27,7 @@ from drivers.registry import open_device
 from hil.errors import ConfigError, DeviceError
 
 if TYPE_CHECKING:
-    from hil.config import DeviceSpec
+    from hil.config.loader import DeviceSpec
 
 #: name suffix -> (unit shown, factor to a second unit, second unit); SI in, SI shown first
 _UNITS: tuple[tuple[str, str, float, str], ...] = (
@@ -108,7 +108,7 @@ def _passive(spec: DeviceSpec) -> dict[str, Any]:
     """The device's options with what keeps its open from moving anything: a Feetech servo
     would otherwise switch its torque on to hold the present angle."""
     from drivers.registry import scheme_of
-    from hil.config import emulator_model
+    from hil.config.loader import emulator_model
 
     if scheme_of(spec.url) == "feetech" or emulator_model(spec.url) == "sm150":
         return {**spec.options, "torque_on_open": False}
@@ -132,7 +132,7 @@ def probe_devices(devices: Mapping[str, DeviceSpec], only: str | None = None,
                   console: Console | None = None) -> dict[str, dict[str, Any]]:
     """Probe every device (or only the named one), printing each result as it comes.
 
-    ``devices`` is the config's ``devices`` (:attr:`hil.config.Config.devices`). Returns
+    ``devices`` is the config's ``devices`` (:attr:`hil.config.loader.Config.devices`). Returns
     NAME -> probe dict. Raises :class:`DeviceError` naming every device that did not answer,
     after all were tried; a config mistake raises :class:`ConfigError` at once.
     """

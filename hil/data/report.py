@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 
-from hil.record import CONFIG_FILE, METRICS_FILE, TICKS_FILE, read_json  # noqa: E402
+from hil.data.record import CONFIG_FILE, METRICS_FILE, TICKS_FILE, read_json  # noqa: E402
 
 MAX_POINTS = 3000
 """Points per curve after envelope reduction (about two per pixel column of a figure)."""

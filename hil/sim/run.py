@@ -1,6 +1,7 @@
 """Run one scenario without devices (faster than real time) into a run directory.
 
-Glue between :func:`hil.sim.simulate` and the writers of :mod:`hil.record`: every tick goes to
+Glue between :func:`hil.sim.loop.simulate` and the writers of :mod:`hil.data.record`: every tick
+goes to
 ``ticks.csv`` while the run goes on; ``events.jsonl`` gets ``start`` and ``end`` (or
 ``interrupted`` / ``error``); ``metrics.json`` is written even when the run is cut short.
 """
@@ -15,16 +16,16 @@ from pathlib import Path
 from typing import Any
 
 from controller.base import ControlOutput
-from hil.config import Config, to_yaml
-from hil.record import BackgroundTickWriter, RunRecorder, TickWriter, count_rows
-from hil.scenario import Scenario
-from hil.sim import TICK_COLUMNS, SimResult, simulate, tick_row
+from hil.config.loader import Config, to_yaml
+from hil.config.scenario import Scenario
+from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter, count_rows
+from hil.sim.loop import TICK_COLUMNS, SimResult, simulate, tick_row
 from plant.disturbances import Disturbance3
 from plant.params import State
 
 
 class CsvRecorder:
-    """:class:`hil.sim.Recorder` that appends each tick to a :class:`TickWriter`."""
+    """:class:`hil.sim.loop.Recorder` that appends each tick to a :class:`TickWriter`."""
 
     def __init__(self, writer: TickWriter | BackgroundTickWriter) -> None:
         self._write = writer.write

@@ -275,7 +275,7 @@ def load_faults(section: object, cli_specs: Sequence[str], devices: Mapping[str,
     """The validated faults of a run: the config's ``faults:`` list then each ``--fault``.
 
     ``devices`` maps each device name to its URL, its ``devices:`` section (a mapping with
-    ``url``) or a :class:`hil.config.DeviceSpec`; no I/O. Raises ConfigError on
+    ``url``) or a :class:`hil.config.loader.DeviceSpec`; no I/O. Raises ConfigError on
     ``faults[i]...`` or ``--fault[i]...``.
     """
     models = {name: device_model(_url_of(entry)) for name, entry in devices.items()}
@@ -340,7 +340,7 @@ class FaultScheduler:
 # -- how ----------------------------------------------------------------------------------------
 
 class EventSink(Protocol):
-    """Where fault events go: the signature of :meth:`hil.record.EventLog.event`
+    """Where fault events go: the signature of :meth:`hil.data.record.EventLog.event`
     (``kind`` is the event name, ``t`` [s since the first tick])."""
 
     def __call__(self, kind: str, tick: int, t: float, **fields: Any) -> None: ...

@@ -1,4 +1,4 @@
-"""The faster-than-real-time simulation of a :class:`hil.scenario.Scenario` (no file I/O).
+"""The faster-than-real-time simulation of a :class:`hil.config.scenario.Scenario` (no file I/O).
 
 ``simulate`` builds plant, path, disturbance and controller, then runs
 ``n = round(duration_s * rate_hz)`` ticks: at each tick t_k = k dt the controller reads the exact
@@ -21,7 +21,7 @@ import numpy as np
 from controller import build_controller
 from controller.base import ControlOutput
 from controller.metrics import MetricValue, compute_metrics
-from hil.scenario import Scenario
+from hil.config.scenario import Scenario
 from plant.disturbances import Disturbance3, build_disturbance
 from plant.model import Coefficients, rk4_step
 from plant.params import State

@@ -7,7 +7,7 @@ with ``--no-live`` and whenever stdout is not a terminal (:func:`live_enabled`);
 ``update`` does nothing.
 
 Snapshot keys, SI units; the names of the vehicle and controller keys are those of the tick
-columns (``hil.sim.TICK_COLUMNS``), so the last tick row as a dict is most of a snapshot. Every
+columns (``hil.sim.loop.TICK_COLUMNS``), so the last tick row as a dict is most of a snapshot. Every
 key is optional: a missing, ``None`` or NaN value shows as ``-``.
 
 ===================================  ==========================================================

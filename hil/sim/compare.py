@@ -17,10 +17,10 @@ from typing import Any
 from rich.table import Table
 
 from controller.spec import CONTROLLER_NAMES
-from hil.config import Config, to_data
-from hil.record import METRICS_FILE, read_json, write_json
-from hil.report import RunData, draw_figures, load_run
-from hil.simrun import run_to_dir, with_scenario
+from hil.config.loader import Config, to_data
+from hil.data.record import METRICS_FILE, read_json, write_json
+from hil.data.report import RunData, draw_figures, load_run
+from hil.sim.run import run_to_dir, with_scenario
 
 COMPARISON_FILE = "comparison.json"
 

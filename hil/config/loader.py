@@ -1,8 +1,8 @@
 """Load, override, validate and write back a bench configuration.
 
 A config file is one YAML mapping. Its top-level keys are the fields of
-:class:`hil.scenario.Scenario` (plant, controller, path, ...), plus sections that are not part
-of the scenario:
+:class:`~hil.config.scenario.Scenario` (plant, controller, path, ...), plus sections that are not
+part of the scenario:
 
 - ``devices:`` a mapping NAME -> {url: str, ...driver options}; the options are passed as they
   are to the driver (``drivers.registry``), which validates them (:func:`check_devices`);
@@ -26,10 +26,10 @@ from typing import Any
 
 import yaml
 
-from hil import schema
+from hil.config import schema
+from hil.config.overrides import apply_overrides
+from hil.config.scenario import Scenario
 from hil.errors import ConfigError
-from hil.overrides import apply_overrides
-from hil.scenario import Scenario
 
 SECTIONS: dict[str, type | tuple[str, str] | None] = {
     "bench": ("hil.bench.settings", "BenchSettings"),

@@ -7,7 +7,7 @@ A run directory (default ``runs/<YYYYmmdd-HHMMSS>-<name>/``) holds
   ``docs/run-directory.md``),
 - ``events.jsonl``: one JSON object per line (``kind``, ``tick``, ``t`` and free fields),
 - ``metrics.json``: the run's summary (controller, status, MSEs, input extremes, ...),
-- ``fig*.png``: the figures drawn by :mod:`hil.report`.
+- ``fig*.png``: the figures drawn by :mod:`hil.data.report`.
 
 The writers are generic over column names so that the bench can add its own columns. They
 buffer in memory and push to the operating system at least every ``flush_interval_s`` of wall
@@ -167,7 +167,7 @@ class TickWriter(_Closing):
 
 class BackgroundTickWriter(_Closing):
     """A :class:`TickWriter` whose formatting runs in a child process (``python -m
-    hil.record``), for loops that tick faster than the ~100,000 rows/s one core can format.
+    hil.data.record``), for loops that tick faster than the ~100,000 rows/s one core can format.
 
     This process only packs each row into a float64 buffer (~2 us per row) and pipes it to the
     child every ``PIPE_CHUNK_BYTES`` or ``flush_interval_s`` [s], whichever comes first; the
@@ -189,7 +189,7 @@ class BackgroundTickWriter(_Closing):
         self._buffer = array("d")
         _write_header(self.path, self.columns)
         self._child: subprocess.Popen[bytes] | None = subprocess.Popen(
-            [sys.executable, "-m", "hil.record", str(self.path), str(self._width)],
+            [sys.executable, "-m", "hil.data.record", str(self.path), str(self._width)],
             stdin=subprocess.PIPE, close_fds=True)
         if self._child.stdin is not None and hasattr(fcntl, "F_SETPIPE_SZ"):
             with contextlib.suppress(OSError):  # over /proc/sys/fs/pipe-max-size: keep 64 KB

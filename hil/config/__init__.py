@@ -1,0 +1,1 @@
+"""The configuration tree: YAML loading, ``--set`` overrides, the typed schema and the scenario."""

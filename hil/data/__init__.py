@@ -1,0 +1,1 @@
+"""Run directories: writing them (record), reading them and drawing their figures (report)."""
