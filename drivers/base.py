@@ -22,12 +22,18 @@ from abc import ABC, abstractmethod
 from array import array
 from collections.abc import Mapping
 from types import TracebackType
-from typing import Any, ClassVar, Self
+from typing import Any, ClassVar, Protocol, Self
 
 from drivers.errors import DeviceConnectionError, DeviceError, DeviceTimeoutError, ProtocolError
 
 LATENCY_WINDOW = 8192
 """How many recent exchange latencies a device keeps for its percentiles."""
+
+
+class Closeable(Protocol):
+    """A resource a device owns (:meth:`Device.own`): it has a ``close()``."""
+
+    def close(self) -> None: ...
 
 
 class DeviceStats:
@@ -94,21 +100,32 @@ class Device(ABC):
     setpoint_signals: ClassVar[tuple[str, ...]] = ()
     #: feedback names ``exchange`` and ``read`` return
     feedback_signals: ClassVar[tuple[str, ...]] = ()
+    #: options (the ``devices.NAME`` keys) under which ``open()`` commands no motion; ``hil
+    #: probe`` merges them over the device's own (a servo: leave its torque as found)
+    passive_options: ClassVar[Mapping[str, Any]] = {}
 
     def __init__(self, url: str, name: str | None = None) -> None:
         self.url = url
         self.name = name or self.model
         self.stats = DeviceStats()
         self._is_open = False
-        self._owned: list[Any] = []
+        self._owned: list[Closeable] = []
 
-    def own(self, resource: Any) -> None:
+    @classmethod
+    def from_url(cls, url: str, name: str, options: Mapping[str, Any] | None = None
+                 ) -> Device:
+        """Build the device from its URL and its options (the ``devices.NAME`` mapping),
+        refusing unknown ones with a ConfigError on ``devices.NAME.<key>``; no I/O (``hil
+        check`` calls it). Every backend registered under ``hil.devices`` provides it."""
+        raise NotImplementedError(f"{cls.__name__} is not built from a URL")
+
+    def own(self, resource: Closeable) -> None:
         """Tie a resource with a ``close()`` (an emulator this device started) to the device:
         it is closed after the transport, in :meth:`close`."""
         self._owned.append(resource)
 
     @property
-    def owned(self) -> tuple[Any, ...]:
+    def owned(self) -> tuple[Closeable, ...]:
         """The resources tied to this device with :meth:`own` (e.g. its emulator process)."""
         return tuple(self._owned)
 

@@ -1,6 +1,7 @@
 """Run an emulator in a child process, as a real device would be: separate from the driver.
 
-The child builds the emulator registered for MODEL (see :mod:`drivers.registry`), starts it,
+The child builds the emulator registered for MODEL (the ``hil.emulators`` entry point, see
+:mod:`drivers.registry`), starts it,
 sends back the URL its production driver opens (``s7://127.0.0.1:PORT``, ``/dev/pts/N?...``)
 and serves until the parent says stop or goes away (the pipe closes). ``close()`` stops and
 reaps the child; it is idempotent and bounded in time.
@@ -26,10 +27,10 @@ STOP_TIMEOUT_S = 5.0
 def _child_main(model: str, name: str, options: Mapping[str, Any], conn: Connection) -> None:
     """Entry point of the emulator's process."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor decides when we stop
-    from drivers.registry import EMULATORS, load
+    from drivers.registry import emulator_class
 
     try:
-        emulator = load(EMULATORS, model, f"devices.{name}.url").from_options(name, options)
+        emulator = emulator_class(model, f"devices.{name}.url").from_options(name, options)
         url = emulator.start()
     except HilError as err:
         conn.send(("error", str(err)))

@@ -307,8 +307,8 @@ def _optional(module: str) -> Any:
 
 def cmd_emulate(args: argparse.Namespace) -> int:
     """``hil emulate``: serve the config's ``emu://`` devices in this process until stopped."""
-    from drivers.registry import EMULATORS, load
-    from hil.config.loader import emulator_model
+    from drivers.contracts import Emulator
+    from drivers.registry import emulator_class, emulator_model
 
     config = _load(args)
     emulated = {name: spec for name, spec in config.devices.items()
@@ -322,12 +322,12 @@ def cmd_emulate(args: argparse.Namespace) -> int:
     if not emulated:
         raise ConfigError("devices", "a mapping with at least one device whose url is "
                           "emu://MODEL", None, config.file)
-    running: list[Any] = []
+    running: list[Emulator] = []
     try:
         for name, spec in emulated.items():
             model = emulator_model(spec.url)
             try:
-                cls = load(EMULATORS, str(model), f"devices.{name}.url")
+                cls = emulator_class(str(model), f"devices.{name}.url")
                 emulator = cls.from_options(name, spec.options.get("emulator", {}))
             except ConfigError as err:
                 raise err.with_file(config.file) from None

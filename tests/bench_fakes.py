@@ -1,10 +1,14 @@
 """A tiny in-process device for unit tests of the bench loop only (the bench's end-to-end
-tests run on the real emulators over the real transports).
+tests run on the real emulators over the real transports), and a third-party-style emulator.
 
 ``lag://SIGNAL?tau=0.05&fail_after=N&delay=0``: the reported SIGNAL follows the setpoint as a
 first-order lag of time constant ``tau`` [s] on the monotonic clock; after ``fail_after``
 exchanges every exchange raises DeviceConnectionError (a device that vanished); each exchange
 takes ``delay`` [s], as a transport's wait would.
+
+``emu://lagemu``: :class:`LagEmulator`, which serves nothing and hands out a ``lag://`` URL; it
+declares one fault kind of its own. Both are registered as entry points by the tests
+(:data:`ENTRY_POINTS`, through conftest's ``entry_points`` fixture), as a package would.
 """
 
 from __future__ import annotations
@@ -16,9 +20,12 @@ from typing import Any, ClassVar
 from urllib.parse import parse_qs, urlsplit
 
 from drivers.base import Device
+from drivers.faultkinds import FaultTable, Param
 from hil.errors import DeviceConnectionError
 
-BACKENDS = {"lag": ("bench_fakes", "LagDevice")}
+ENTRY_POINTS = (("hil.devices", "lag", "bench_fakes:LagDevice"),
+                ("hil.emulators", "lagemu", "bench_fakes:LagEmulator"))
+"""(group, name, target) of the fakes, for conftest's ``entry_points`` fixture."""
 
 
 class LagDevice(Device):
@@ -81,3 +88,43 @@ class LagDevice(Device):
             raise DeviceConnectionError(f"{self.name} ({self.url}): the link is down")
         self._advance()
         self.setpoint = 0.0
+
+
+class LagEmulator:
+    """An emulator in the shape of :class:`drivers.contracts.Emulator`: its driver is a
+    :class:`LagDevice` of the signal named by the ``signal`` option; it records what is
+    injected."""
+
+    FAULTS: ClassVar[FaultTable] = FaultTable("lagemu")
+
+    def __init__(self, name: str, signal: str) -> None:
+        self.name = name
+        self.signal = signal
+        self.injected: list[tuple[str, dict[str, Any]]] = []
+        self.started = False
+
+    @classmethod
+    def from_options(cls, name: str, options: Mapping[str, Any] | None) -> LagEmulator:
+        return cls(name, str(dict(options or {}).get("signal", "angle_rad")))
+
+    def planned_url(self) -> str:
+        return f"lag://{self.signal}?tau=0.05"
+
+    def start(self) -> str:
+        self.started = True
+        return self.planned_url()
+
+    def close(self) -> None:
+        self.started = False
+
+    def inject(self, fault: str, *args: Any, **params: Any) -> None:
+        self.FAULTS.apply(self, fault, args, params)
+
+    @FAULTS.kind("stick", "the lag sticks for duration_s",
+                 duration_s=Param(float, 0.0, 5.0, default=1.0))
+    def _fault_stick(self, duration_s: float) -> None:
+        self.injected.append(("stick", {"duration_s": duration_s}))
+
+    def injected_faults(self) -> list[tuple[str, dict[str, Any]]]:
+        """What was injected so far (for ``EmulatorProcess.call``)."""
+        return list(self.injected)

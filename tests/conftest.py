@@ -4,12 +4,16 @@ descriptor (socket, pty) — python-can's habit."""
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from multiprocessing import resource_tracker
+from pathlib import Path
 
 import pytest
+
+from drivers import registry
 
 LEAK_GRACE_S = 2.0
 """How long a test's resources may take to wind down after it returns [s]."""
@@ -86,6 +90,39 @@ def no_leaks(request: pytest.FixtureRequest) -> Iterator[None]:
         leaks = _leaks(threads0, fds0, kids0)
     if leaks:
         pytest.fail(f"test leaked {'; '.join(leaks)}", pytrace=False)
+
+
+RegisterEntryPoint = Callable[[str, str, str], None]
+"""``register(group, name, "module:attr")``: see :func:`entry_points`."""
+
+
+@pytest.fixture
+def entry_points(tmp_path: Path) -> Iterator[RegisterEntryPoint]:
+    """Register entry points for one test the way an installed package does: a
+    ``*.dist-info`` (METADATA + entry_points.txt) in a directory put on ``sys.path`` (spawned
+    bench and emulator processes inherit it), with the registry's cache cleared before and
+    after. Never a table mutated in place."""
+    site = tmp_path / "site"
+    dist_info = site / "hil_test_fakes-0.0.dist-info"
+    dist_info.mkdir(parents=True)
+    (dist_info / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: hil-test-fakes\nVersion: 0.0\n", encoding="utf-8")
+    groups: dict[str, dict[str, str]] = {}
+
+    def register(group: str, name: str, target: str) -> None:
+        groups.setdefault(group, {})[name] = target
+        text = "".join(f"[{g}]\n" + "".join(f"{n} = {t}\n" for n, t in entries.items()) + "\n"
+                       for g, entries in groups.items())
+        (dist_info / "entry_points.txt").write_text(text, encoding="utf-8")
+        registry.refresh()
+
+    sys.path.insert(0, str(site))
+    registry.refresh()
+    try:
+        yield register
+    finally:
+        sys.path.remove(str(site))
+        registry.refresh()
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -11,11 +11,19 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from bench_fakes import BACKENDS
+from bench_fakes import ENTRY_POINTS
+from conftest import RegisterEntryPoint
 
 from hil.bench.runner import run_bench
 from hil.config.loader import resolve
 from hil.data.record import read_events, read_json
+
+
+@pytest.fixture(autouse=True)
+def lag_backend(entry_points: RegisterEntryPoint) -> None:
+    """The lag device, registered under ``hil.devices`` as a package would register it."""
+    for group, name, target in ENTRY_POINTS:
+        entry_points(group, name, target)
 
 
 def _config(duration_s: float, propeller: str = "lag://speed_rad_s?tau=0.05",
@@ -26,8 +34,7 @@ def _config(duration_s: float, propeller: str = "lag://speed_rad_s?tau=0.05",
 
 
 def _run(config: Any, out: Path) -> int:
-    args = types.SimpleNamespace(out=str(out), no_live=True, no_figures=True,
-                                 extra_backends=BACKENDS)
+    args = types.SimpleNamespace(out=str(out), no_live=True, no_figures=True)
     return run_bench(config, args)
 
 

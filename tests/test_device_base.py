@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from drivers.base import LATENCY_WINDOW, Device, DeviceStats
-from drivers.registry import BACKENDS, EMULATORS, load, scheme_of
+from drivers.registry import backend_class, emulator_class, scheme_of
 from hil.errors import (
     ConfigError,
     DeviceConnectionError,
@@ -147,9 +147,9 @@ def test_urls_route_to_their_backend(url: str, scheme: str) -> None:
 
 def test_unknown_scheme_or_model_is_a_config_error_naming_the_key() -> None:
     with pytest.raises(ConfigError, match=r"'devices.rudder.url' must be one of .*'modbus9'"):
-        load(BACKENDS, "modbus9", "devices.rudder.url")
+        backend_class("modbus9", "devices.rudder.url")
     with pytest.raises(ConfigError, match="sm150"):
-        load(EMULATORS, "sm15", "devices.rudder.url")
+        emulator_class("sm15", "devices.rudder.url")
 
 
 def test_a_failing_emulator_call_is_an_error_and_the_emulator_keeps_serving() -> None:

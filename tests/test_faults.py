@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 
 from drivers.base import DeviceStats
 from hil.bench.faults import (
-    DEVICE_KINDS,
     KILL_EMULATOR,
     WATCH_HORIZON_S,
     FaultDispatcher,
@@ -24,6 +23,7 @@ from hil.bench.faults import (
     ProcessHooks,
     audit_run,
     check_fault,
+    device_kinds,
     device_model,
     load_faults,
     parse_fault,
@@ -115,7 +115,7 @@ def test_unknown_kind_lists_the_accepted_kinds_of_that_model() -> None:
     with pytest.raises(ConfigError) as err:
         check_fault(parse_fault("rudder:cpu_stop@t=1", key="faults[0]"), MODELS)
     assert err.value.key == "faults[0].kind"
-    for kind in [*DEVICE_KINDS["sm150"], KILL_EMULATOR]:
+    for kind in [*device_kinds("sm150"), KILL_EMULATOR]:
         assert kind in err.value.expected
     assert "cpu_stop" not in err.value.expected  # a PLC fault is not offered on the servo
 
@@ -236,6 +236,7 @@ class FakeEmulatorProcess:
 class FakeDevice:
     def __init__(self, *owned: object) -> None:
         self.owned = owned
+        self.stats = DeviceStats()
 
 
 Events = list[tuple[str, dict[str, Any]]]
@@ -304,15 +305,16 @@ def test_injector_applies_due_faults_each_tick() -> None:
 # -- round trip, property -------------------------------------------------------------------------
 
 @settings(max_examples=200, deadline=None)
-@given(model=st.sampled_from(sorted(DEVICE_KINDS)), data=st.data(),
+@given(model=st.sampled_from(["sm150", "v90"]), data=st.data(),
        when=st.one_of(st.integers(0, 10**7).map(lambda n: ("tick", n)),
                       st.floats(0, 1e5, allow_nan=False).map(lambda x: ("t", x))))
 def test_every_valid_spec_prints_and_parses_back(model: str, data: st.DataObject,
                                                  when: tuple[str, float]) -> None:
     name = "rudder" if model == "sm150" else "propeller"
-    kind = data.draw(st.sampled_from(sorted(DEVICE_KINDS[model])))
+    kinds = device_kinds(model)
+    kind = data.draw(st.sampled_from(sorted(kinds)))
     params: dict[str, int | float | str] = {}
-    for pname, rule in DEVICE_KINDS[model][kind].items():
+    for pname, rule in kinds[kind].items():
         if data.draw(st.booleans()):
             params[pname] = (data.draw(st.integers(int(rule.low), int(min(rule.high, 1e6))))
                              if rule.kind is int else
@@ -327,10 +329,7 @@ def test_every_valid_spec_prints_and_parses_back(model: str, data: st.DataObject
 
 # -- detection watch ------------------------------------------------------------------------------
 
-class CountingDevice(FakeDevice):
-    def __init__(self, *owned: object) -> None:
-        super().__init__(*owned)
-        self.stats = DeviceStats()
+CountingDevice = FakeDevice
 
 
 def test_a_device_fault_is_detected_on_the_first_tick_its_counters_change() -> None:

@@ -33,7 +33,7 @@ from urllib.parse import parse_qsl
 
 import serial
 
-from drivers.base import Device
+from drivers.contracts import Servo
 from drivers.errors import (
     ConfigError,
     DeviceConfigError,
@@ -208,12 +208,15 @@ def parse_config(url: str, name: str, options: Mapping[str, Any]) -> SmsServoCon
     return config
 
 
-class SmsServo(Device):
-    """A Feetech SMS servo driving the rudder; angles in radians, rudder frame."""
+class SmsServo(Servo):
+    """A Feetech SMS servo driving the rudder; angles in radians, rudder frame; a
+    :class:`~drivers.contracts.Servo`."""
 
     model: ClassVar[str] = "sm150"
     setpoint_signals: ClassVar[tuple[str, ...]] = ("angle_rad",)
     feedback_signals: ClassVar[tuple[str, ...]] = ("angle_rad", "speed_rad_s", "load")
+    #: without its torque switched on at open, the servo is left as found
+    passive_options: ClassVar[Mapping[str, Any]] = {"torque_on_open": False}
 
     def __init__(self, url: str, name: str, config: SmsServoConfig) -> None:
         super().__init__(url, name)
@@ -245,7 +248,7 @@ class SmsServo(Device):
         """Parse and check the URL and options (no I/O)."""
         return cls(url, name, parse_config(url, name, dict(options or {})))
 
-    # -- public API beyond Device -----------------------------------------------------------
+    # -- the Servo contract ----------------------------------------------------------------
 
     def torque_enable(self, on: bool, timeout: float | None = None) -> None:
         """Switch the motor's torque on (holds the goal) or off (the shaft is free)."""

@@ -21,9 +21,10 @@ import threading
 import time
 import tty
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 from drivers.errors import ConfigError
+from drivers.faultkinds import FaultTable, Param
 from drivers.feetech import protocol as sms
 from drivers.feetech.memory import (
     ACCELERATION_UNIT,
@@ -67,6 +68,12 @@ ERROR_BIT_NAMES: Mapping[str, ServoError] = {
     "overheat": ServoError.OVERHEAT, "overcurrent": ServoError.OVERCURRENT,
     "overload": ServoError.OVERLOAD,
 }
+
+_N = Param(int, 1, 1_000_000, default=1)
+"""How many replies a counted bus fault affects."""
+
+UNTIL_CLEAR_S = 1e9
+"""``silent`` without a duration: the servo stays silent until ``clear`` [s]."""
 
 _STEP_S = 0.0005
 """Integration step of the motion [s]."""
@@ -267,39 +274,71 @@ class SmsServoEmulator:
         """The hydrodynamic moment on the rudder stock [N m] (used if ``hinge_moment``)."""
         self._hinge_nm = float(torque_nm)
 
-    def inject(self, fault: str, *args: Any, **params: Any) -> None:
-        """Inject a fault; one argument each, positional or by name:
+    FAULTS: ClassVar[FaultTable] = FaultTable("sm150")
+    """The bus and servo faults this emulator applies (``inject``), read by
+    :mod:`hil.bench.faults` too; each lasts until ``clear`` unless it says otherwise."""
 
-        ``drop_replies`` (n), ``corrupt_replies`` (n: bad checksum), ``wrong_id_replies``
-        (n: answered under id + 1), ``noise_before_replies`` (n), ``reply_latency`` (seconds
-        added to every reply), ``silent`` (seconds during which the bus is dead),
-        ``error_bits`` (names from ERROR_BIT_NAMES or an int), ``voltage`` (V),
-        ``temperature`` (C), ``clear`` (none).
-        """
-        value = args[0] if args else next(iter(params.values()), None)
+    def inject(self, fault: str, *args: Any, **params: Any) -> None:
+        """Apply fault ``fault`` with its parameters (:data:`FAULTS`, positional or by name:
+        ``inject("silent", 0.3)`` or ``inject("silent", duration_s=0.3)``)."""
+        self.FAULTS.apply(self, fault, args, params)
+
+    def _count_down(self, kind: str, n: int) -> None:
         with self._lock:
-            if fault == "clear":
-                self._faults.clear()
-                return
-            if fault in ("drop_replies", "corrupt_replies", "wrong_id_replies",
-                         "noise_before_replies"):
-                self._faults[fault] = int(1 if value is None else value)
-            elif fault == "reply_latency":
-                self._faults[fault] = float(value or 0.0)
-            elif fault == "silent":
-                self._faults[fault] = time.monotonic() + float(value or 0.0)
-            elif fault == "error_bits":
-                names = [*args, *params.values()]
-                bits = 0
-                for item in names:
-                    bits |= item if isinstance(item, int) else ERROR_BIT_NAMES[str(item)]
-                self._faults[fault] = bits
-            elif fault == "voltage" and value is not None:
-                self._voltage_v = float(value)
-            elif fault == "temperature" and value is not None:
-                self._temperature_c = float(value)
-            else:
-                raise ValueError(f"{self.name}: unknown fault {fault!r}")
+            self._faults[kind] = n
+
+    @FAULTS.kind("drop_replies", "the servo does not answer the next n requests", n=_N)
+    def _fault_drop_replies(self, n: int) -> None:
+        self._count_down("drop_replies", n)
+
+    @FAULTS.kind("corrupt_replies", "the next n replies carry a wrong checksum", n=_N)
+    def _fault_corrupt_replies(self, n: int) -> None:
+        self._count_down("corrupt_replies", n)
+
+    @FAULTS.kind("wrong_id_replies", "the next n replies come back under id + 1", n=_N)
+    def _fault_wrong_id_replies(self, n: int) -> None:
+        self._count_down("wrong_id_replies", n)
+
+    @FAULTS.kind("noise_before_replies", "garbage (with a false header) precedes the next n "
+                 "replies", n=_N)
+    def _fault_noise_before_replies(self, n: int) -> None:
+        self._count_down("noise_before_replies", n)
+
+    @FAULTS.kind("reply_latency", "every reply is latency_s late",
+                 latency_s=Param(float, 0.0, 60.0, default=0.005))
+    def _fault_reply_latency(self, latency_s: float) -> None:
+        with self._lock:
+            self._faults["reply_latency"] = latency_s
+
+    @FAULTS.kind("silent", "the servo answers nothing for duration_s (default: until clear)",
+                 duration_s=Param(float, 0.0, UNTIL_CLEAR_S, default=UNTIL_CLEAR_S))
+    def _fault_silent(self, duration_s: float) -> None:
+        with self._lock:
+            self._faults["silent"] = time.monotonic() + duration_s
+
+    @FAULTS.kind("error_bits", "every status byte carries these error bits (a name or an "
+                 "integer)", bits=Param(int, 1, 255, default="overload",
+                                         choices=tuple(ERROR_BIT_NAMES)))
+    def _fault_error_bits(self, bits: int | str) -> None:
+        with self._lock:
+            self._faults["error_bits"] = bits if isinstance(bits, int) else ERROR_BIT_NAMES[bits]
+
+    @FAULTS.kind("voltage", "the supply voltage reads voltage_v (outside 14-15 V: the voltage "
+                 "bit)", voltage_v=Param(float, 0.0, 30.0, default=4.0))
+    def _fault_voltage(self, voltage_v: float) -> None:
+        with self._lock:
+            self._voltage_v = voltage_v
+
+    @FAULTS.kind("temperature", "the temperature reads temperature_c (above the limit: the "
+                 "overheat bit)", temperature_c=Param(float, -40.0, 200.0, default=90.0))
+    def _fault_temperature(self, temperature_c: float) -> None:
+        with self._lock:
+            self._temperature_c = temperature_c
+
+    @FAULTS.kind("clear", "ends the bus faults and the error bits")
+    def _fault_clear(self) -> None:
+        with self._lock:
+            self._faults.clear()
 
     # -- serving ----------------------------------------------------------------------------
 

@@ -39,7 +39,7 @@ from snap7.error import S7ConnectionError, S7Error, S7TimeoutError
 from snap7.type import Area
 from snap7.type import Block as S7BlockType
 
-from drivers.base import Device
+from drivers.contracts import Drive
 from drivers.errors import (
     ConfigError,
     DeviceConfigError,
@@ -67,8 +67,9 @@ _HINT = ("on a real S7-1200: a global DB with 'Optimized block access' off, PUT/
          "in the CPU's protection settings")
 
 
-class S7Drive(Device):
-    """The propeller drive as the bench sees it: speed setpoint in, speed/torque/status out."""
+class S7Drive(Drive):
+    """The propeller drive as the bench sees it: speed setpoint in, speed/torque/status out;
+    a :class:`~drivers.contracts.Drive` (PROFIdrive state machine over STW1/ZSW1)."""
 
     model = "v90"
     setpoint_signals = ("speed_rad_s",)

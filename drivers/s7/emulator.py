@@ -15,12 +15,9 @@ Options (the ``emulator:`` mapping under the device; all optional)::
     propeller: {diameter_m: 0.2, ...}   # plant.propeller.PropellerParams fields
     tags: ...                   # the tag map, if the driver's is not the default one
 
-Faults (``inject(kind, **params)``; a ``duration_s`` of 0 or absent lasts until ``clear``):
-``cpu_stop`` (the program stops: heartbeat and status freeze, the drive faults F01910 and
-ramps down; the server still answers, as a real S7-1200 in STOP does for PUT/GET),
-``drive_fault`` (``code``: the V90 faults, OFF1 reaction, until acknowledged),
-``heartbeat_freeze`` (the PLC's heartbeat stops), ``link_down`` (clients are dropped and new
-connections refused), ``reply_latency`` (``latency_s`` added to each read/write reply),
+Faults (``inject(kind, **params)``): declared with their parameters in
+:attr:`V90Emulator.FAULTS` (``cpu_stop``, ``drive_fault``, ``heartbeat_freeze``,
+``link_down``, ``reply_latency``, ``clear``); a ``duration_s`` of 0 or absent lasts until
 ``clear``.
 
 snap7's server is subclassed in one place (:class:`_TrackingServer`) to keep its client sockets,
@@ -38,13 +35,14 @@ import threading
 import time
 from collections.abc import Mapping
 from dataclasses import fields
-from typing import Any
+from typing import Any, ClassVar
 
 from snap7.datatypes import S7Area
 from snap7.server import EVC_DATA_READ, EVC_DATA_WRITE, Server
 from snap7.type import SrvArea, SrvEvent
 
 from drivers.errors import ConfigError, DeviceConnectionError
+from drivers.faultkinds import FaultTable, Param
 from drivers.s7.config import flag, integer, mapping, number, only_keys
 from drivers.s7.plc import PlcProgram
 from drivers.s7.tags import TagMap
@@ -63,7 +61,8 @@ OPTIONS = ("port", "host", "scan_ms", "heartbeat_timeout_s", "speed_time_constan
            "ramp_down_s", "ramp_off3_s", "max_speed_rad_s", "reference_speed_rad_s",
            "max_torque_nm", "inertia_kg_m2", "load_torque", "propeller", "tags")
 
-FAULTS = ("cpu_stop", "drive_fault", "heartbeat_freeze", "link_down", "reply_latency", "clear")
+_DURATION = Param(float, 0.0, 1e6)
+"""A timed fault's duration [s]; absent or 0: until ``clear``."""
 
 CPU_STOP, CPU_RUN = 4, 8
 
@@ -276,43 +275,65 @@ class V90Emulator:
 
     # -- faults --------------------------------------------------------------------------------
 
-    def inject(self, fault: str, **params: Any) -> None:
-        """Apply fault ``fault`` (see the module docstring for kinds and parameters)."""
-        if fault not in FAULTS:
-            raise ConfigError("fault", f"one of {', '.join(FAULTS)}", fault)
-        allowed = {"cpu_stop": ("duration_s",), "drive_fault": ("code",),
-                   "heartbeat_freeze": ("duration_s",), "link_down": ("duration_s",),
-                   "reply_latency": ("latency_s", "duration_s"), "clear": ()}[fault]
-        only_keys(params, allowed, f"fault.{fault}")
+    FAULTS: ClassVar[FaultTable] = FaultTable("v90")
+    """The faults this emulator applies (``inject``), read by :mod:`hil.bench.faults` too. A
+    ``duration_s`` of 0 or absent lasts until ``clear``."""
+
+    def inject(self, fault: str, *args: Any, **params: Any) -> None:
+        """Apply fault ``fault`` with its parameters (:data:`FAULTS`, positional or by name)."""
+        self.FAULTS.apply(self, fault, args, params)
+
+    def _timed(self, kind: str, duration_s: float) -> None:
+        """Mark fault ``kind`` active for ``duration_s`` [s] (0: until ``clear``)."""
         now = time.monotonic()
-        duration = number(params, "duration_s", f"fault.{fault}", 0.0, low=0, high=1e6)
-        until = now + duration if duration > 0.0 else math.inf
+        self._until[kind] = now + duration_s if duration_s > 0.0 else math.inf
+
+    @FAULTS.kind("cpu_stop", "the PLC program stops: heartbeat and status freeze, the drive "
+                 "faults F01910 and ramps down; the server still answers PUT/GET",
+                 duration_s=_DURATION)
+    def _fault_cpu_stop(self, duration_s: float = 0.0) -> None:
         with self._lock:
-            if fault == "clear":
-                for kind in list(self._until):
-                    self._end(kind)
-                self._drive.release_fault()
-            elif fault == "drive_fault":
-                code = integer(params, "code", "fault.drive_fault", 7900, low=0, high=65535)
-                self._drive.raise_fault(code)
-            elif fault == "cpu_stop":
-                self._program.cpu_running = False
-                self._drive.raise_fault(1910, persistent=True)
-                if self._server is not None:
-                    self._server.set_cpu_status(CPU_STOP)
-                self._until[fault] = until
-            elif fault == "heartbeat_freeze":
-                self._program.heartbeat_frozen = True
-                self._until[fault] = until
-            elif fault == "link_down":
-                if self._server is not None:
-                    self._server.refuse_until = until
-                    self._server.drop_clients()
-                self._until[fault] = until
-            elif fault == "reply_latency":
-                self._latency_s = number(params, "latency_s", "fault.reply_latency", 0.005,
-                                         low=0, high=10)
-                self._until[fault] = until
+            self._program.cpu_running = False
+            self._drive.raise_fault(1910, persistent=True)
+            if self._server is not None:
+                self._server.set_cpu_status(CPU_STOP)
+            self._timed("cpu_stop", duration_s)
+
+    @FAULTS.kind("drive_fault", "the V90 faults with fault code `code` (OFF1 reaction) "
+                 "until acknowledged", code=Param(int, 1, 65535, default=7900))
+    def _fault_drive_fault(self, code: int) -> None:
+        with self._lock:
+            self._drive.raise_fault(code)
+
+    @FAULTS.kind("heartbeat_freeze", "the PLC's heartbeat counter stops",
+                 duration_s=_DURATION)
+    def _fault_heartbeat_freeze(self, duration_s: float = 0.0) -> None:
+        with self._lock:
+            self._program.heartbeat_frozen = True
+            self._timed("heartbeat_freeze", duration_s)
+
+    @FAULTS.kind("link_down", "clients are dropped and new connections refused",
+                 duration_s=_DURATION)
+    def _fault_link_down(self, duration_s: float = 0.0) -> None:
+        with self._lock:
+            self._timed("link_down", duration_s)
+            if self._server is not None:
+                self._server.refuse_until = self._until["link_down"]
+                self._server.drop_clients()
+
+    @FAULTS.kind("reply_latency", "`latency_s` is added to every read and write reply",
+                 latency_s=Param(float, 0.0, 10.0, default=0.005), duration_s=_DURATION)
+    def _fault_reply_latency(self, latency_s: float, duration_s: float = 0.0) -> None:
+        with self._lock:
+            self._latency_s = latency_s
+            self._timed("reply_latency", duration_s)
+
+    @FAULTS.kind("clear", "ends every fault, releases the drive fault")
+    def _fault_clear(self) -> None:
+        with self._lock:
+            for kind in list(self._until):
+                self._end(kind)
+            self._drive.release_fault()
 
     def _expire(self, now: float) -> None:
         for kind, until in list(self._until.items()):

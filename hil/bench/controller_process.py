@@ -28,6 +28,8 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 from drivers.base import Device
+from drivers.contracts import Drive
+from drivers.emulation import EmulatorProcess
 from hil.bench.actuation import build_actuation
 from hil.bench.child import enter_child
 from hil.bench.exchange import Attempt, BackgroundExchange, attempt
@@ -155,11 +157,10 @@ class ControlLoop:
 
     def open_devices(self) -> None:
         """Open every configured device; a failure closes those already open and raises."""
-        from drivers import registry
+        from drivers.registry import open_device
 
-        registry.BACKENDS.update(self.job.extra_backends)
         for name, spec in self.job.config.devices.items():
-            device = registry.open_device(spec.url, name, spec.options)
+            device = open_device(spec.url, name, spec.options)
             self.devices[name] = device
             device.open()
             wanted = DEVICE_SIGNALS.get(name)
@@ -175,17 +176,16 @@ class ControlLoop:
         keep exchanging the zero setpoint with it until the first deadline ``t0`` [s,
         monotonic]: a drive's PLC watches the PC heartbeat, which only exchanges advance."""
         drives = {name: device for name, device in self.devices.items()
-                  if callable(getattr(device, "enable", None))}
+                  if isinstance(device, Drive)}
         for name, device in drives.items():
-            acknowledge = getattr(device, "acknowledge_fault", None)
-            if self.settings.acknowledge_faults and callable(acknowledge):
+            if self.settings.acknowledge_faults:
                 state = device.read(self.settings.reply_timeout_s)
                 if state.get("fault"):
-                    acknowledge()
+                    device.acknowledge_fault()
                     self.outbox.event("fault_acknowledged", tick=0, t=0.0, device=name,
                                       fault_code=state.get("fault_code"))
             try:
-                device.enable()  # type: ignore[attr-defined]
+                device.enable()
             except DeviceFaultError as err:
                 raise DeviceFaultError(f"{err} (or let the bench do it: --set "
                                        "bench.acknowledge_faults=true)") from err
@@ -200,10 +200,9 @@ class ControlLoop:
         """Process ids of the emulators the devices own."""
         pids = {}
         for name, device in self.devices.items():
-            for resource in getattr(device, "owned", ()):
-                pid = getattr(resource, "pid", None)
-                if isinstance(pid, int):
-                    pids[name] = pid
+            for resource in device.owned:
+                if isinstance(resource, EmulatorProcess) and resource.pid is not None:
+                    pids[name] = resource.pid
         return pids
 
     # -- the run ----------------------------------------------------------------------------

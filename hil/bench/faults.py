@@ -5,7 +5,7 @@ A fault is written the same way in a config's ``faults:`` list and after ``hil r
 
     SPEC   := TARGET ":" KIND "@" WHEN { ":" PARAM }
     TARGET := a device name under ``devices:``  |  "plant"  |  "controller"
-    KIND   := a fault kind of that target (DEVICE_KINDS, KILL_EMULATOR, PROCESS_TARGETS)
+    KIND   := a fault kind of that target (its emulator's FAULTS, KILL_EMULATOR, PROCESS_TARGETS)
     WHEN   := "t=" SECONDS  |  "tick=" INTEGER      (seconds since the first tick, or a tick)
     PARAM  := NAME "=" VALUE                         (integer, decimal number or word)
 
@@ -36,66 +36,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from drivers.base import Device
+from drivers.contracts import EmulatorHandle
+from drivers.faultkinds import Param
+from drivers.registry import emulator_model
 from hil.errors import ConfigError, HilError
 
 # -- what can be injected ----------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Param:
-    """One accepted fault parameter: its type, inclusive range and default (None: optional)."""
+def device_kinds(model: str, key: str = "devices.url") -> dict[str, dict[str, Param]]:
+    """Fault kind -> accepted parameters of emulator ``model``, as its class declares them
+    (``FAULTS``, :mod:`drivers.faultkinds`) and its ``inject`` applies them. Imports the
+    emulator (the ``hil.emulators`` entry point); ConfigError on ``key`` for an unknown
+    model."""
+    from drivers.registry import emulator_class
 
-    kind: type[int] | type[float] | type[str]
-    low: float = -math.inf
-    high: float = math.inf
-    default: int | float | str | None = None
-    choices: tuple[str, ...] = ()
+    table = emulator_class(model, key).FAULTS
+    return {name: dict(kind.params) for name, kind in table.items()}
 
-    def describe(self) -> str:
-        """The accepted values, for an error message."""
-        if self.kind is str:
-            return f"one of {', '.join(self.choices)}"
-        noun = "an integer" if self.kind is int else "a number"
-        if self.choices:
-            noun = f"one of {', '.join(self.choices)} or {noun}"
-        if math.isinf(self.low) and math.isinf(self.high):
-            return noun
-        if math.isinf(self.high):
-            return f"{noun} >= {self.low:g}"
-        return f"{noun} in [{self.low:g}, {self.high:g}]"
-
-
-_N = Param(int, 1, 1_000_000, default=1)
-_DURATION = Param(float, 0.0, 1e6)
-_LATENCY = Param(float, 0.0, 10.0, default=0.005)
-_UNTIL_CLEAR_S = 1e9
-"""``silent`` without a duration: the servo stays silent until ``clear``."""
-
-#: emulator model -> fault kind -> accepted parameters, as the emulators' ``inject(kind,
-#: **params)`` take them (drivers/s7/emulator.py, drivers/feetech/emulator.py).
-DEVICE_KINDS: dict[str, dict[str, dict[str, Param]]] = {
-    "v90": {
-        "cpu_stop": {"duration_s": _DURATION},
-        "drive_fault": {"code": Param(int, 1, 65535, default=7900)},
-        "heartbeat_freeze": {"duration_s": _DURATION},
-        "link_down": {"duration_s": _DURATION},
-        "reply_latency": {"latency_s": _LATENCY, "duration_s": _DURATION},
-        "clear": {},
-    },
-    "sm150": {  # one parameter each: the emulator takes a single value
-        "drop_replies": {"n": _N},
-        "corrupt_replies": {"n": _N},
-        "wrong_id_replies": {"n": _N},
-        "noise_before_replies": {"n": _N},
-        "reply_latency": {"latency_s": _LATENCY},
-        "silent": {"duration_s": Param(float, 0.0, _UNTIL_CLEAR_S, default=_UNTIL_CLEAR_S)},
-        "error_bits": {"bits": Param(int, 1, 255, default="overload", choices=(
-            "voltage", "angle_sensor", "overheat", "overcurrent", "overload"))},
-        "voltage": {"voltage_v": Param(float, 0.0, 30.0, default=4.0)},
-        "temperature": {"temperature_c": Param(float, -40.0, 200.0, default=90.0)},
-        "clear": {},
-    },
-}
 
 KILL_EMULATOR = "kill_emulator"
 """The process fault every emulated device accepts: its emulator process is killed."""
@@ -209,9 +168,7 @@ def parse_fault_entry(entry: object, key: str) -> FaultSpec:
 
 def device_model(url: object) -> str | None:
     """The emulator model behind a device URL (``emu://sm150?x=1`` -> ``sm150``), else None."""
-    if not isinstance(url, str) or not url.lower().startswith("emu://"):
-        return None
-    return url.split("://", 1)[1].split("?", 1)[0].strip("/").lower()
+    return emulator_model(url) if isinstance(url, str) else None
 
 
 def _kinds_of(spec: FaultSpec, devices: Mapping[str, str | None]) -> dict[str, dict[str, Param]]:
@@ -226,7 +183,7 @@ def _kinds_of(spec: FaultSpec, devices: Mapping[str, str | None]) -> dict[str, d
         raise ConfigError(f"{spec.key}.target",
                           f"a device with an emu:// URL (faults are applied by the emulator; "
                           f"'{spec.target}' is a real address)", spec.target)
-    return {**DEVICE_KINDS.get(model, {}), KILL_EMULATOR: {}}
+    return {**device_kinds(model, f"devices.{spec.target}.url"), KILL_EMULATOR: {}}
 
 
 def check_fault(spec: FaultSpec, devices: Mapping[str, str | None]) -> FaultSpec:
@@ -244,24 +201,11 @@ def check_fault(spec: FaultSpec, devices: Mapping[str, str | None]) -> FaultSpec
             accepted = ", ".join(sorted(rules)) or "no parameters"
             raise ConfigError(f"{spec.key}.{name}",
                               f"a parameter of {spec.kind} ({accepted})", value)
-        params[name] = _checked(rule, value, f"{spec.key}.{name}")
+        params[name] = rule.check(value, f"{spec.key}.{name}")
     for name, rule in rules.items():
         if name not in params and rule.default is not None:
             params[name] = rule.default
     return FaultSpec(spec.target, spec.kind, spec.tick, spec.t_s, params, spec.key)
-
-
-def _checked(rule: Param, value: object, key: str) -> int | float | str:
-    """``value`` if it satisfies ``rule``, converted to the rule's type."""
-    if rule.kind is str or isinstance(value, str):
-        if not isinstance(value, str) or value not in rule.choices:
-            raise ConfigError(key, rule.describe(), value)
-        return value
-    if (isinstance(value, bool) or not isinstance(value, int | float)
-            or (rule.kind is int and not isinstance(value, int))
-            or not math.isfinite(value) or not rule.low <= value <= rule.high):
-        raise ConfigError(key, rule.describe(), value)
-    return int(value) if rule.kind is int else float(value)
 
 
 def _url_of(entry: object) -> object:
@@ -357,10 +301,10 @@ class ProcessHooks:
     nonfinite: Callable[[float], None] | None = None
 
 
-def emulator_of(device: object) -> Any | None:
-    """The emulator process a driver owns (``drivers.emulation.EmulatorProcess``), or None."""
-    for resource in getattr(device, "owned", ()):
-        if hasattr(resource, "call") and hasattr(resource, "kill"):
+def emulator_of(device: Device | None) -> EmulatorHandle | None:
+    """The emulator a driver owns (``drivers.emulation.EmulatorProcess``), or None."""
+    for resource in device.owned if device is not None else ():
+        if isinstance(resource, EmulatorHandle):
             return resource
     return None
 
@@ -370,7 +314,7 @@ class FaultDispatcher:
     through :class:`ProcessHooks`. Reports each as a ``fault_injected`` event (or
     ``fault_not_applied`` with the reason) and never raises into the control tick."""
 
-    def __init__(self, devices: Mapping[str, object], period_s: float, events: EventSink,
+    def __init__(self, devices: Mapping[str, Device], period_s: float, events: EventSink,
                  hooks: ProcessHooks | None = None) -> None:
         self.devices = devices
         self.period_s = period_s
@@ -424,12 +368,10 @@ WATCH_HORIZON_S = 10.0
 """How long after an injection a change of the device's counters counts as its detection [s]."""
 
 
-def error_count(device: object) -> int | None:
-    """The device's errors + retries + reconnects so far (None: it keeps no statistics)."""
-    stats = getattr(device, "stats", None)
-    if stats is None:
-        return None
-    return int(stats.errors + stats.retries + stats.reconnects)
+def error_count(device: Device) -> int:
+    """The device's errors + retries + reconnects so far."""
+    stats = device.stats
+    return stats.errors + stats.retries + stats.reconnects
 
 
 @dataclass
@@ -437,7 +379,7 @@ class _Watch:
     spec: FaultSpec
     tick: int
     t_s: float
-    device: object
+    device: Device
     baseline: int
 
 
@@ -464,9 +406,8 @@ class FaultInjector:
         for spec in self.scheduler.due(tick, t_s):
             applied = self.dispatcher.apply(spec, tick, t_s)
             device = self.dispatcher.devices.get(spec.target)
-            baseline = error_count(device)
-            if applied and baseline is not None and spec.kind not in UNWATCHED_KINDS:
-                self._watches.append(_Watch(spec, tick, t_s, device, baseline))
+            if applied and device is not None and spec.kind not in UNWATCHED_KINDS:
+                self._watches.append(_Watch(spec, tick, t_s, device, error_count(device)))
 
     def _check_watches(self, tick: int, t_s: float) -> None:
         keep = []

@@ -14,7 +14,7 @@ Four blocks (see ``docs/bench.md``):
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
@@ -110,5 +110,3 @@ class BenchJob:
     supervisor_pid: int
     faults: list[Any] = field(default_factory=list)
     """Validated :class:`hil.bench.faults.FaultSpec` list, applied by the controller."""
-    extra_backends: Mapping[str, tuple[str, str]] = field(default_factory=dict)
-    """Backends to add to :data:`drivers.registry.BACKENDS` in the controller (tests)."""

@@ -4,11 +4,11 @@ A dry run for the bench: every device is opened through :func:`drivers.registry.
 (which verifies identity and layout before anything is written), asked for its ``probe()``
 (identity and feedback: PLC CPU info, DB sizes, drive state; servo model, ID, position,
 voltage, temperature: whatever the driver reports) and closed. No motion is commanded: no
-exchange, no enable. The servo is opened with ``torque_on_open: false``, so its torque is
-left as found; the S7 driver's close leaves the drive in OFF1 with a zero setpoint (the
-standstill command). A device that does not answer is reported in one sentence and makes the
-whole probe fail with a :class:`~hil.errors.DeviceError` (exit code 3) once every device has
-been tried.
+exchange, no enable. Each device is opened with its driver's ``passive_options`` (the servo:
+``torque_on_open: false``, so its torque is left as found); the S7 driver's close leaves the
+drive in OFF1 with a zero setpoint (the standstill command). A device that does not answer
+is reported in one sentence and makes the whole probe fail with a
+:class:`~hil.errors.DeviceError` (exit code 3) once every device has been tried.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
-from drivers.registry import open_device
+from drivers.registry import driver_class, open_device
 from hil.errors import ConfigError, DeviceError
 
 if TYPE_CHECKING:
@@ -105,14 +105,11 @@ def select_devices(devices: Mapping[str, DeviceSpec], only: str | None
 
 
 def _passive(spec: DeviceSpec) -> dict[str, Any]:
-    """The device's options with what keeps its open from moving anything: a Feetech servo
-    would otherwise switch its torque on to hold the present angle."""
-    from drivers.registry import scheme_of
-    from hil.config.loader import emulator_model
-
-    if scheme_of(spec.url) == "feetech" or emulator_model(spec.url) == "sm150":
-        return {**spec.options, "torque_on_open": False}
-    return dict(spec.options)
+    """The device's options with what its driver declares keeps ``open()`` from moving
+    anything (:attr:`drivers.base.Device.passive_options`: a servo would otherwise switch its
+    torque on to hold the present angle)."""
+    backend, _ = driver_class(spec.url, spec.name, spec.options)
+    return {**spec.options, **backend.passive_options}
 
 
 def probe_device(spec: DeviceSpec) -> tuple[dict[str, Any], float]:

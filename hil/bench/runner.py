@@ -58,8 +58,7 @@ def run_bench(config: Any, args: Any = None) -> int:
     recorder.write_config(to_yaml(config))
     dashboard = _dashboard(config, args)
     supervisor = Supervisor(config, settings, duration, recorder, faults,
-                            on_snapshot=dashboard.update if dashboard is not None else None,
-                            extra_backends=_arg(args, "extra_backends", {}))
+                            on_snapshot=dashboard.update if dashboard is not None else None)
 
     def on_sigint(signum: int, frame: FrameType | None) -> None:
         supervisor.interrupt()

@@ -88,15 +88,13 @@ class Supervisor:
 
     def __init__(self, config: Any, settings: BenchSettings, duration_s: float,
                  recorder: RunRecorder, faults: list[Any] | None = None,
-                 on_snapshot: Snapshot | None = None,
-                 extra_backends: Mapping[str, tuple[str, str]] | None = None) -> None:
+                 on_snapshot: Snapshot | None = None) -> None:
         self.config = config
         self.settings = settings
         self.duration_s = duration_s
         self.recorder = recorder
         self.faults = list(faults or [])
         self.on_snapshot = on_snapshot
-        self.extra_backends = dict(extra_backends or {})
         self.device_names = list(config.devices)
         self.columns = tick_columns(self.device_names)
         self.kept_columns = tuple(c for c in self.columns if c in KEPT or c.endswith("_us"))
@@ -149,7 +147,7 @@ class Supervisor:
             job = BenchJob(self.config, settings,
                            ShmNames(state.name, feedback.name, words.name, ring.name,
                                     len(self.columns), capacity),
-                           self.duration_s, os.getpid(), self.faults, self.extra_backends)
+                           self.duration_s, os.getpid(), self.faults)
             self._start_and_watch(job, procs, conns)
         finally:
             self._reap(procs, conns)

@@ -201,30 +201,18 @@ def _faults(value: Any) -> list[Any]:
     return list(value)
 
 
-def emulator_model(url: str) -> str | None:
-    """``MODEL`` for an ``emu://MODEL`` URL, else None."""
-    if not url.lower().startswith("emu://"):
-        return None
-    return url.split("://", 1)[1].split("?", 1)[0].strip("/").lower()
-
-
 def check_devices(config: Config) -> list[str]:
     """Validate every device without contacting it: build its driver with ``from_url`` (no
     I/O). For ``emu://MODEL`` the emulator is built with ``from_options`` (no I/O) and the
     driver is checked against the emulator's ``planned_url()``. One line per device."""
-    from drivers.registry import BACKENDS, EMULATORS, load, scheme_of
+    from drivers.registry import driver_class, emulator_model
 
     lines = []
     for name, spec in config.devices.items():
-        key = f"devices.{name}.url"
         try:
-            model = emulator_model(spec.url)
-            url = spec.url
-            if model is not None:
-                url = load(EMULATORS, model, key).from_options(
-                    name, spec.options.get("emulator", {})).planned_url()
-            backend = load(BACKENDS, scheme_of(url), key)
+            backend, url = driver_class(spec.url, name, spec.options)
             backend.from_url(url, name, spec.options)
+            model = emulator_model(spec.url)
             where = f"emulator {model}" if model is not None else spec.url
             lines.append(f"{name}: {backend.__name__} at {where}")
         except ConfigError as err:
