@@ -25,6 +25,7 @@ import functools
 import importlib
 import importlib.metadata as metadata
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any, cast
 
 from drivers.base import Device
@@ -32,7 +33,7 @@ from drivers.contracts import Emulator
 from drivers.errors import BackendNotAvailable, ConfigError
 
 DEVICES_GROUP = "hil.devices"
-"""Entry-point group: URL scheme -> a Device class with ``from_url`` (:class:`Backend`)."""
+"""Entry-point group: URL scheme -> a :class:`Device` class with ``from_url``."""
 
 EMULATORS_GROUP = "hil.emulators"
 """Entry-point group: emulator model (``emu://MODEL``) -> an :class:`Emulator` class."""
@@ -50,12 +51,12 @@ _INSTALL_HINT = {"snap7": "python-snap7", "serial": "pyserial", "pymodbus": "pym
 @functools.cache
 def registered(group: str) -> Mapping[str, metadata.EntryPoint]:
     """The entry points of ``group`` by name (lower case), from every installed distribution;
-    where two distributions register one name, the first on ``sys.path`` wins. Cached: call
-    :func:`refresh` after installing or registering one at run time."""
+    where two distributions register one name, the first on ``sys.path`` wins. Cached (and
+    read-only): call :func:`refresh` after installing or registering one at run time."""
     found: dict[str, metadata.EntryPoint] = {}
     for entry in metadata.entry_points(group=group):
         found.setdefault(entry.name.lower(), entry)
-    return found
+    return MappingProxyType(found)
 
 
 def refresh() -> None:
@@ -70,14 +71,18 @@ def _load(group: str, name: str, what: str, noun: str) -> Any:
     entries = registered(group)
     entry = entries.get(name.lower())
     if entry is None:
-        known = ", ".join(sorted(entries)) or f"none: no package registers a {noun} "\
-            f"(entry-point group {group}; is hil installed? pip install -e .)"
-        raise ConfigError(what, f"one of {known}", name)
+        if not entries:
+            raise ConfigError(what, f"the name of a registered {noun}, but no installed "
+                              f"package registers one (entry points {group}: is hil "
+                              f"installed? pip install -e .)", name)
+        raise ConfigError(what, f"one of {', '.join(sorted(entries))}", name)
     try:
         return entry.load()
     except ModuleNotFoundError as err:
         missing = (err.name or "").split(".")[0]
         hint = _INSTALL_HINT.get(missing, missing)
+        if missing == entry.module.split(".")[0] and entry.dist is not None:
+            hint = entry.dist.name  # the registering package itself is broken: reinstall it
         raise BackendNotAvailable(
             f"the {name} {noun} needs the '{hint}' package: pip install {hint}") from err
     except (ImportError, AttributeError) as err:

@@ -99,11 +99,19 @@ def test_an_unknown_emulator_model_is_a_config_error_listing_the_known_ones() ->
 
 def test_a_backend_whose_package_is_missing_says_what_to_install(
         entry_points: RegisterEntryPoint, tmp_path: Path) -> None:
-    entry_points("hil.devices", "ghost", "hil_ghost_backend.driver:GhostDrive")
+    # the backend's module is there, a package it imports is not
+    (tmp_path / "site" / "hil_ghost_backend.py").write_text("import hil_ghost_dependency\n")
+    entry_points("hil.devices", "ghost", "hil_ghost_backend:GhostDrive")
     with pytest.raises(BackendNotAvailable, match=r"^the ghost backend needs the "
-                                                  r"'hil_ghost_backend' package: pip install "
-                                                  r"hil_ghost_backend$"):
+                                                  r"'hil_ghost_dependency' package: pip install "
+                                                  r"hil_ghost_dependency$"):
         registry.open_device("ghost://10.0.0.1", "propeller")
+    # the registering package's own module is gone: reinstall that package
+    entry_points("hil.emulators", "phantom", "hil_phantom.emulator:Phantom")
+    with pytest.raises(BackendNotAvailable, match=r"^the phantom emulator needs the "
+                                                  r"'hil-test-fakes' package: pip install "
+                                                  r"hil-test-fakes$"):
+        registry.open_device("emu://phantom", "rudder")
 
 
 def test_an_entry_point_that_is_not_a_backend_is_refused(
