@@ -20,6 +20,7 @@ from typing import Any, ClassVar
 from urllib.parse import parse_qs, urlsplit
 
 from drivers.base import Device
+from drivers.contracts import Emulator
 from drivers.faultkinds import FaultTable, Param
 from hil.errors import DeviceConnectionError
 
@@ -46,7 +47,8 @@ class LagDevice(Device):
         self.exchanges = 0
 
     @classmethod
-    def from_url(cls, url: str, name: str, options: Mapping[str, Any]) -> LagDevice:
+    def from_url(cls, url: str, name: str, options: Mapping[str, Any] | None = None
+                 ) -> LagDevice:
         parts = urlsplit(url)
         query = {k: v[0] for k, v in parse_qs(parts.query).items()}
         return cls(url, name, parts.netloc, float(query.get("tau", 0.05)),
@@ -128,3 +130,7 @@ class LagEmulator:
     def injected_faults(self) -> list[tuple[str, dict[str, Any]]]:
         """What was injected so far (for ``EmulatorProcess.call``)."""
         return list(self.injected)
+
+
+_CONTRACT: type[Emulator] = LagEmulator
+"""mypy checks here that the emulator keeps the :class:`~drivers.contracts.Emulator` contract."""

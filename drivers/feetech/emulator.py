@@ -23,6 +23,7 @@ import tty
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+from drivers.contracts import Emulator
 from drivers.errors import ConfigError
 from drivers.faultkinds import FaultTable, Param
 from drivers.feetech import protocol as sms
@@ -596,3 +597,7 @@ class SmsServoEmulator:
                     return False
             elif self._share_gil:
                 time.sleep(0)  # spin, but let a driver in this process have the GIL
+
+
+_CONTRACT: type[Emulator] = SmsServoEmulator
+"""mypy checks here that the emulator keeps the :class:`~drivers.contracts.Emulator` contract."""

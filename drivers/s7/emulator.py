@@ -41,6 +41,7 @@ from snap7.datatypes import S7Area
 from snap7.server import EVC_DATA_READ, EVC_DATA_WRITE, Server
 from snap7.type import SrvArea, SrvEvent
 
+from drivers.contracts import Emulator
 from drivers.errors import ConfigError, DeviceConnectionError
 from drivers.faultkinds import FaultTable, Param
 from drivers.s7.config import flag, integer, mapping, number, only_keys
@@ -399,3 +400,7 @@ def _host(opts: Mapping[str, Any], key: str) -> str:
         raise ConfigError(f"{key}.host", "an IP address to listen on (default 127.0.0.1; "
                           "another address exposes the emulator to the network)",
                           value) from None
+
+
+_CONTRACT: type[Emulator] = V90Emulator
+"""mypy checks here that the emulator keeps the :class:`~drivers.contracts.Emulator` contract."""
