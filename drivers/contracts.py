@@ -20,7 +20,7 @@ mypy checks both sides:
 from __future__ import annotations
 
 from abc import abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, Protocol, Self, runtime_checkable
 
 from drivers.base import Device
@@ -34,15 +34,19 @@ class Drive(Device):
     and stops it through :meth:`Device.safe_state` (which, for a drive, is OFF1)."""
 
     @abstractmethod
-    def enable(self, timeout: float = 2.0) -> dict[str, float]:
+    def enable(self, timeout: float = 2.0, on_poll: Callable[[], None] | None = None
+               ) -> dict[str, float]:
         """Walk the state machine to "operation enabled" at zero setpoint within ``timeout``
-        [s]; return the feedback. Raises DeviceFaultError if the drive is in fault,
-        DeviceTimeoutError if it does not get there in time."""
+        [s], calling ``on_poll()`` between two polls (the caller's sign of life while it
+        waits); return the feedback. Raises DeviceFaultError if the drive is in fault,
+        DeviceTimeoutError if it does not get there in time, naming the state it stays in."""
 
     @abstractmethod
-    def acknowledge_fault(self, timeout: float = 1.0) -> dict[str, float]:
-        """Acknowledge a latched fault and wait up to ``timeout`` [s] until none is shown;
-        return the feedback. Raises DeviceFaultError if the fault persists."""
+    def acknowledge_fault(self, timeout: float = 1.0, on_poll: Callable[[], None] | None = None
+                          ) -> dict[str, float]:
+        """Acknowledge a latched fault and wait up to ``timeout`` [s] until none is shown,
+        calling ``on_poll()`` between two polls; return the feedback. Raises DeviceFaultError
+        if the fault persists."""
 
     @abstractmethod
     def off1(self, timeout: float | None = None) -> dict[str, float]:

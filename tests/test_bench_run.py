@@ -357,3 +357,48 @@ def test_a_drive_in_fault_at_the_start_is_acknowledged_when_asked(
     acknowledged = [e for e in run.events if e["kind"] == "fault_acknowledged"]
     assert [(e["device"], e["fault_code"]) for e in acknowledged] == [("propeller", 7900.0)]
     assert run.metrics["ticks"] == 100
+
+
+# -- a drive that never enables ------------------------------------------------------------------
+
+
+def _one_sentence(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+@pytest.mark.timeout(90)
+def test_a_drive_held_in_switching_on_inhibited_is_diagnosed_within_the_enable_timeout(
+        tmp_path: Path) -> None:
+    """STO active on the soft-PLC's V90: exit 3 (a device problem), not the heartbeat's 4."""
+    run = _hil_run(tmp_path / "sto", "--duration", "30",
+                   "--set", "devices.propeller.emulator.sto_active=true")
+    assert run.code == 3, run.err
+    sentence = _one_sentence(run.err)
+    assert sentence.startswith("faulted: propeller (s7://127.0.0.1:")
+    assert "heartbeat" not in sentence
+    assert "within 2 s: it stays in 'switching on inhibited'" in sentence
+    assert "bit 6 switching on inhibited" in sentence and "STO active" in sentence
+    metrics = run.metrics
+    assert metrics["status"] == "faulted" and metrics["exit_code"] == 3 and metrics["ticks"] == 0
+    # the enable gave up after its 2 s: the whole run, processes' start-up included, is short
+    assert metrics["wall_s"] < 2.0 + 15.0
+    assert not [e for e in run.events if e["kind"] == "device_enabled"]
+    assert not [pid for pid in run.pids() if _alive(pid)]
+
+
+@pytest.mark.timeout(90)
+def test_a_drive_in_fault_with_acknowledgement_off_is_refused_with_its_state(
+        emulators: dict[str, EmulatorProcess], tmp_path: Path) -> None:
+    emulators["propeller"].call("inject", "drive_fault", code=7900)
+    run = _hil_run(tmp_path / "noack", "--duration", "30", *_plain_urls(emulators))
+    assert run.code == 3, run.err
+    sentence = _one_sentence(run.err)
+    assert sentence.startswith("faulted: propeller (s7://127.0.0.1:")
+    assert "in fault F07900" in sentence and "bit 3 fault present" in sentence
+    assert "bench.acknowledge_faults=true" in sentence and "heartbeat" not in sentence
+    assert run.metrics["ticks"] == 0
+    # nothing acknowledged it: the drive is still in fault, with its code
+    snapshot = emulators["propeller"].call("snapshot")
+    assert snapshot["state"] == "fault" and snapshot["fault_code"] == 7900

@@ -174,3 +174,22 @@ def test_unknown_fault_is_refused() -> None:
         emulator.inject("meteor")
     with pytest.raises(ConfigError):
         emulator.inject("link_down", seconds=1)
+
+
+def test_the_soft_plc_identifies_as_the_benchs_s7_1200() -> None:
+    """A plain snap7 client asks the CPU who it is (SZL 0x001C and 0x0011), as TIA's
+    'accessible devices' and the probe do: a CPU 1214C, not snap7's default S7-300."""
+    emulator = V90Emulator.from_options("propeller", {})
+    emulator.start()
+    pc = PlainPc(emulator.port)
+    try:
+        cpu = pc.client.get_cpu_info()
+        order = pc.client.get_order_code()
+    finally:
+        pc.close()
+        emulator.close()
+    assert cpu.ModuleTypeName.decode().strip("\x00 ") == "CPU 1214C DC/DC/DC"
+    assert cpu.ModuleName.decode().strip("\x00 ") == "CPU 1214C DC/DC/DC"
+    assert cpu.ASName.decode().strip("\x00 ") == "hil soft-PLC"
+    assert order.OrderCode.decode().strip("\x00 ") == "6ES7 214-1AG40-0XB0"
+    assert (order.V1, order.V2, order.V3) == (4, 4, 0)

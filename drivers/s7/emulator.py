@@ -14,6 +14,8 @@ Options (the ``emulator:`` mapping under the device; all optional)::
     load_torque: false          # true: the propeller's Q(n) loads the shaft
     propeller: {diameter_m: 0.2, ...}   # plant.propeller.PropellerParams fields
     tags: ...                   # the tag map, if the driver's is not the default one
+    sto_active: false           # true: STO terminals open, the drive stays in "switching on
+                                # inhibited" (ZSW1 bit 6) and never enables
 
 Faults (``inject(kind, **params)``): declared with their parameters in
 :attr:`V90Emulator.FAULTS` (``cpu_stop``, ``drive_fault``, ``heartbeat_freeze``,
@@ -31,6 +33,7 @@ import ipaddress
 import logging
 import math
 import socket
+import struct
 import threading
 import time
 from collections.abc import Mapping
@@ -60,12 +63,20 @@ logging.getLogger("snap7.server").addHandler(logging.NullHandler())
 
 OPTIONS = ("port", "host", "scan_ms", "heartbeat_timeout_s", "speed_time_constant_s", "ramp_up_s",
            "ramp_down_s", "ramp_off3_s", "max_speed_rad_s", "reference_speed_rad_s",
-           "max_torque_nm", "inertia_kg_m2", "load_torque", "propeller", "tags")
+           "max_torque_nm", "inertia_kg_m2", "load_torque", "propeller", "tags", "sto_active")
 
 _DURATION = Param(float, 0.0, 1e6)
 """A timed fault's duration [s]; absent or 0: until ``clear``."""
 
 CPU_STOP, CPU_RUN = 4, 8
+
+CPU_TYPE = "CPU 1214C DC/DC/DC"
+"""The CPU the soft-PLC identifies as (SZL 0x001C), the bench's S7-1200."""
+ORDER_CODE = "6ES7 214-1AG40-0XB0"
+"""Its order number (SZL 0x0011), firmware :data:`FIRMWARE`."""
+FIRMWARE = (4, 4, 0)
+STATION = "hil soft-PLC"
+"""The station name (SZL 0x001C AS name): says that this S7-1200 is the emulator."""
 
 
 class _TrackingServer(Server):
@@ -87,6 +98,23 @@ class _TrackingServer(Server):
         finally:
             with self._sockets_lock:
                 self._sockets.discard(client_socket)
+
+    def _get_szl_data(self, szl_id: int, szl_index: int) -> bytes | None:
+        """snap7's SZL answers with an S7-1200's identity in place of its S7-300 one."""
+        data = super()._get_szl_data(szl_id, szl_index)
+        if data is None:
+            return None
+        if szl_id == 0x001C:
+            out = bytearray(data)
+            for offset, size, text in ((6, 24, STATION), (40, 24, CPU_TYPE),
+                                       (176, 32, CPU_TYPE)):
+                out[offset:offset + size] = text.encode().ljust(size, b"\x00")[:size]
+            return bytes(out)
+        if szl_id == 0x0011:
+            record = (struct.pack(">H", 1) + ORDER_CODE.encode().ljust(20, b"\x00")
+                      + bytes((0, *FIRMWARE)))
+            return struct.pack(">HH", len(record), 1) + record
+        return data
 
     def drop_clients(self) -> None:
         """Shut every client connection down; their handler threads then end."""
@@ -118,7 +146,7 @@ class V90Emulator:
 
     def __init__(self, name: str, tags: TagMap, params: V90Params, *, port: int = 0,
                  host: str = HOST, scan_s: float = 0.002, heartbeat_timeout_s: float = 0.5,
-                 propeller: PropellerParams | None = None) -> None:
+                 propeller: PropellerParams | None = None, sto_active: bool = False) -> None:
         self.name = name
         self.tags = tags
         self.port = port
@@ -127,6 +155,7 @@ class V90Emulator:
         self.url: str | None = None
         load = None if propeller is None else (lambda n: load_torque_nm(n, propeller))
         self._drive = V90Drive(params, load)
+        self._drive.sto_active = sto_active
         self._program = PlcProgram(tags, self._drive, heartbeat_timeout_s)
         self._lock = threading.Lock()           # model and fault state
         self._until: dict[str, float] = {}       # active timed fault -> monotonic end
@@ -171,7 +200,7 @@ class V90Emulator:
                    scan_s=number(opts, "scan_ms", key, 2.0, low=0.1, high=1000) / 1000.0,
                    heartbeat_timeout_s=number(opts, "heartbeat_timeout_s", key, 0.5, low=0,
                                               high=3600, low_open=True),
-                   propeller=propeller)
+                   propeller=propeller, sto_active=flag(opts, "sto_active", key, False))
 
     # -- life cycle -------------------------------------------------------------------------
 

@@ -49,3 +49,55 @@ FAULT_SETPOINT_TIMEOUT = 1910
 """F01910: the drive's controller (here the PC, watched by the PLC) stopped its sign of life."""
 FAULT_OVERSPEED = 7901
 """F07901: motor overspeed."""
+
+# -- ZSW1 for a human: the PROFIdrive state, the bits, what usually holds a drive there ------------
+_ZSW1_LOW_BITS = (
+    (ZSW1_READY_TO_SWITCH_ON, "ready to switch on"),
+    (ZSW1_READY_TO_OPERATE, "ready to operate"),
+    (ZSW1_OPERATION_ENABLED, "operation enabled"),
+    (ZSW1_FAULT, "fault present"),
+    (ZSW1_NO_OFF2, "no OFF2"),
+    (ZSW1_NO_OFF3, "no OFF3"),
+    (ZSW1_SWITCHING_ON_INHIBITED, "switching on inhibited"),
+    (ZSW1_ALARM, "alarm"),
+    (ZSW1_CONTROL_REQUESTED, "control requested"),
+)
+"""The ZSW1 bits that say where the drive stands (the others follow speed and torque)."""
+
+CAUSES = {
+    "fault": "a drive fault (acknowledge it with a rising edge of STW1 bit 7 once its cause "
+             "is gone)",
+    "switching on inhibited": "STO active (the safe torque off terminals are open), OFF2 or "
+                              "OFF3 held by a terminal or the PLC program, or the PLC program "
+                              "not forwarding OFF1 to the drive",
+    "not ready to switch on": "the drive not ready (line supply off, DC link not charged)",
+    "ready to switch on": "the PLC program not forwarding ON (STW1 bit 0) or 'control by PLC' "
+                          "(bit 10) to the drive",
+    "switched on": "the pulse enable missing: 'enable operation' (STW1 bit 3) not forwarded, "
+                   "or the drive's own enable (servo-on, EMGSTOP terminal) off",
+}
+"""What usually keeps a V90 in each PROFIdrive state instead of going on to the next."""
+
+
+def drive_state(zsw1: int) -> str:
+    """The PROFIdrive state ZSW1 shows: ``fault``, ``switching on inhibited``, ``not ready
+    to switch on``, ``ready to switch on``, ``switched on`` or ``operation enabled``."""
+    if zsw1 & ZSW1_FAULT:
+        return "fault"
+    if zsw1 & ZSW1_SWITCHING_ON_INHIBITED:
+        return "switching on inhibited"
+    if zsw1 & ZSW1_OPERATION_ENABLED:
+        return "operation enabled"
+    if zsw1 & ZSW1_READY_TO_OPERATE:
+        return "switched on"
+    if zsw1 & ZSW1_READY_TO_SWITCH_ON:
+        return "ready to switch on"
+    return "not ready to switch on"
+
+
+def describe_zsw1(zsw1: int) -> str:
+    """``0x0E50: bit 4 no OFF2, bit 6 switching on inhibited, ...``: the word and the state
+    bits set in it."""
+    bits = ", ".join(f"bit {mask.bit_length() - 1} {name}" for mask, name in _ZSW1_LOW_BITS
+                     if zsw1 & mask)
+    return f"0x{zsw1:04X}: {bits or 'no state bit set'}"

@@ -19,6 +19,8 @@ Model, per time step ``dt`` [s] (integrated in sub-steps of at most 1 ms):
 - Faults: overspeed (|n| > ``overspeed_rad_s``, F07901, reaction OFF2); setpoint timeout
   (F01910, reaction OFF1, raised by the PLC program when the PC's heartbeat stops while the
   drive is switched on); any injected code (reaction OFF1).
+- STO (safe torque off, :attr:`V90Drive.sto_active`): while active the pulses are off and the
+  drive stays in S1 "switching on inhibited" whatever STW1 says, as with open STO terminals.
 """
 
 from __future__ import annotations
@@ -94,6 +96,8 @@ class V90Drive:
         self._fault_persistent = False
         self._stw1 = 0
         self._ack_prev = False
+        self.sto_active = False
+        """Safe torque off active (the STO terminals open): held in "switching on inhibited"."""
 
     # -- faults ---------------------------------------------------------------------------------
 
@@ -163,7 +167,7 @@ class V90Drive:
                 self.fault_code = 0
                 self.state = S.SWITCHING_ON_INHIBITED
             return
-        if off2:
+        if off2 or self.sto_active:
             self.state = S.SWITCHING_ON_INHIBITED
         elif off3:
             self.state = S.OFF3_RAMP if self.pulses_on else S.SWITCHING_ON_INHIBITED

@@ -171,29 +171,39 @@ class ControlLoop:
                               model=device.model)
 
 
+    def beat(self) -> None:
+        """Advance the controller's heartbeat: the supervisor sees this process alive while it
+        waits on something slow (a drive's enable, the keep-alive before the first tick)."""
+        self.words.u[self.words.slot("controller_heartbeat")] += 1
+
     def enable_devices(self, t0: float) -> None:
         """Walk each drive's state machine to "operation enabled" (at zero setpoint), then
         keep exchanging the zero setpoint with it until the first deadline ``t0`` [s,
-        monotonic]: a drive's PLC watches the PC heartbeat, which only exchanges advance."""
+        monotonic]: a drive's PLC watches the PC heartbeat, which only exchanges advance.
+        Every poll beats the heartbeat, so a drive that never enables ends in the driver's
+        diagnosis (exit 3) and a hang in between still stops the beats."""
         drives = {name: device for name, device in self.devices.items()
                   if isinstance(device, Drive)}
         for name, device in drives.items():
             if self.settings.acknowledge_faults:
                 state = device.read(self.settings.reply_timeout_s)
+                self.beat()
                 if state.get("fault"):
-                    device.acknowledge_fault()
+                    device.acknowledge_fault(on_poll=self.beat)
                     self.outbox.event("fault_acknowledged", tick=0, t=0.0, device=name,
                                       fault_code=state.get("fault_code"))
             try:
-                device.enable()
+                device.enable(on_poll=self.beat)
             except DeviceFaultError as err:
-                raise DeviceFaultError(f"{err} (or let the bench do it: --set "
-                                       "bench.acknowledge_faults=true)") from err
+                raise DeviceFaultError(f"{err} (--set bench.acknowledge_faults=true lets the "
+                                       "bench do it at the start)") from err
+            self.beat()
             self.outbox.event("device_enabled", tick=0, t=0.0, device=name)
         while drives and time.monotonic() < t0 - KEEPALIVE_S:
             for name, device in drives.items():
                 signal_name = DEVICE_SIGNALS.get(name, device.setpoint_signals[0])
                 device.exchange({signal_name: 0.0}, self.settings.reply_timeout_s)
+            self.beat()
             time.sleep(min(KEEPALIVE_S, max(0.0, t0 - KEEPALIVE_S - time.monotonic())))
 
     def emulator_pids(self) -> dict[str, int]:
@@ -226,6 +236,7 @@ class ControlLoop:
                 self.status, self.reason = INTERRUPTED, "the run was stopped before it started"
                 self.finish(cpu_s={})
                 return
+            self.beat()
             time.sleep(GO_POLL_S)
         u[i_state] = ProcState.RUNNING
         try:
