@@ -172,3 +172,34 @@ def test_the_readme_real_bench_overrides_give_a_valid_config(
     assert main(["check", str(BENCH_CONFIG), *overrides]) == 0
     out = capsys.readouterr().out
     assert "S7Drive at s7://192.168.0.1" in out and "SmsServo at /dev/ttyUSB0" in out
+
+
+def test_hil_probe_writes_nothing_to_the_plc(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """The soft-PLC records every client write; a PC has left a command in DB10 (heartbeat,
+    STW1 run, a setpoint): after ``hil probe`` the DB is byte for byte what it was."""
+    import snap7
+    from snap7 import util
+
+    drive = V90Emulator.from_options("propeller", {})
+    drive.start()
+    try:
+        plc = snap7.Client()
+        plc.connect("127.0.0.1", 0, 1, drive.port)
+        command = bytearray(8)
+        util.set_int(command, 0, 1234)
+        util.set_word(command, 2, 0x047F)
+        util.set_real(command, 4, 42.5)
+        plc.db_write(10, 0, command)
+        plc.disconnect()
+        before, writes_before = drive.db_bytes(10), drive.writes()["count"]
+        assert before[:8] == bytes(command) and writes_before == 1
+        config = tmp_path / "probe.yaml"
+        config.write_text(f"devices:\n  propeller: {{url: '{drive.url}'}}\n")
+        code = main(["probe", str(config)])
+        out = capsys.readouterr().out
+        assert code == 0 and "CPU 1214C" in out
+        assert drive.writes()["count"] == writes_before  # not one write request
+        assert drive.db_bytes(10) == before
+    finally:
+        drive.close()

@@ -16,7 +16,8 @@ STW1, speed setpoint) and one contiguous DB read of the status block (snap7's ``
 :meth:`open` connects and, before writing anything, checks that each DB exists and is large
 enough and that the PLC's heartbeat is running. A lost connection is dropped; later exchanges
 reconnect with exponential backoff (without waiting in the tick: during the backoff they fail
-at once).
+at once). :meth:`close` leaves a drive this session commanded in OFF1 with a zero setpoint; a
+session that only read (``open``, ``read``, ``probe``) writes nothing at all.
 
 Feedback: ``speed_rad_s``, ``torque_nm``, ``status_word`` (ZSW1), ``fault_code``,
 ``plc_heartbeat`` and the other status tags, plus ``operation_enabled`` and ``fault`` (0/1,
@@ -96,6 +97,9 @@ class S7Drive(Drive):
         self._client: snap7.Client | None = None
         self._sock_timeout: float | None = None
         self._verified = False
+        self._commanded = False
+        """True once this session has written the command block: only then does close()
+        leave the drive in OFF1 (a read-only session such as ``hil probe`` writes nothing)."""
         cmd = tags.command
         self._cmd_block, self._sts_block = cmd, tags.status
         self._cmd_buf = bytearray(cmd.size)
@@ -233,11 +237,12 @@ class S7Drive(Drive):
         current = self._read_block(self._cmd_block)["pc_heartbeat"]
         self._cmd["pc_heartbeat"] = float((int(current) + 1) & HEARTBEAT_MASK)
         self._setpoint, self._setpoint_t = 0.0, time.monotonic()
+        self._commanded = False
         self._verified = True
 
     def _close(self) -> None:
-        if self._client is not None and self._verified:
-            try:   # leave the drive in OFF1, best effort
+        if self._client is not None and self._verified and self._commanded:
+            try:   # leave the drive we commanded in OFF1, best effort
                 self._cmd["control_word"] = float(pd.STW1_READY)
                 self._cmd["speed_rad_s"] = 0.0
                 self._write_command(self._client, self.timeout_s)
@@ -398,6 +403,7 @@ class S7Drive(Drive):
         blk = self._cmd_block
         blk.encode_into(cmd, self._cmd_buf)
         self._set_timeout(client, timeout)
+        self._commanded = True
         client.write_area(Area.DB, blk.db, blk.start, self._cmd_buf)
 
     def _wrap(self, err: S7Error, what: str) -> DeviceError:

@@ -36,6 +36,7 @@ import socket
 import struct
 import threading
 import time
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any, ClassVar
@@ -69,6 +70,9 @@ _DURATION = Param(float, 0.0, 1e6)
 """A timed fault's duration [s]; absent or 0: until ``clear``."""
 
 CPU_STOP, CPU_RUN = 4, 8
+
+WRITES_KEPT = 1000
+"""How many client writes the soft-PLC keeps for :meth:`V90Emulator.writes` (all are counted)."""
 
 CPU_TYPE = "CPU 1214C DC/DC/DC"
 """The CPU the soft-PLC identifies as (SZL 0x001C), the bench's S7-1200."""
@@ -166,6 +170,8 @@ class V90Emulator:
         self._stop = threading.Event()
         self._dbs: dict[int, bytearray] = {db: bytearray(size)
                                            for db, size in tags.needed_sizes().items()}
+        self._writes: deque[dict[str, Any]] = deque(maxlen=WRITES_KEPT)
+        self._write_count = 0
 
     @classmethod
     def from_options(cls, name: str, options: Mapping[str, Any] | None) -> V90Emulator:
@@ -298,10 +304,24 @@ class V90Emulator:
                 self._dbs[sts_block.db][sts_block.start:sts_block.start + sts_block.size] = status
 
     def _on_event(self, event: SrvEvent) -> None:
-        """Runs in the server's client thread before each reply: adds the injected latency."""
+        """Runs in the server's client thread before each reply: records each write (what a
+        client wrote where) and adds the injected latency."""
+        if event.EvtCode == EVC_DATA_WRITE:
+            self._record_write(event.EvtParam2, event.EvtParam3, event.EvtParam4)
         latency = self._latency_s
         if latency > 0.0 and event.EvtCode in (EVC_DATA_READ, EVC_DATA_WRITE):
             time.sleep(latency)   # the injected fault itself, not synchronisation
+
+    def _record_write(self, db: int, start: int, size: int) -> None:
+        buf = self._dbs.get(db)
+        lock = self._area_locks.get(db)
+        data = b""
+        if buf is not None and lock is not None:
+            with lock:
+                data = bytes(buf[start:start + size])
+        with self._lock:
+            self._write_count += 1
+            self._writes.append({"db": db, "start": start, "size": size, "data": data})
 
     # -- faults --------------------------------------------------------------------------------
 
@@ -396,6 +416,18 @@ class V90Emulator:
         """The drive's PROFIdrive state (``operation_enabled``, ``fault``, ...)."""
         with self._lock:
             return self._drive.state.value
+
+    def writes(self) -> dict[str, Any]:
+        """Every client write so far: ``count`` and the last :data:`WRITES_KEPT` of them
+        (``db``, ``start``, ``size``, the ``data`` as it stood after the write)."""
+        with self._lock:
+            return {"count": self._write_count, "last": list(self._writes)}
+
+    def db_bytes(self, db: int) -> bytes:
+        """The present content of data block ``db`` (the whole mapped part)."""
+        lock = self._area_locks.get(db)
+        with lock if lock is not None else contextlib.nullcontext():
+            return bytes(self._dbs[db])
 
     def snapshot(self) -> dict[str, Any]:
         """Everything a test may want to look at, as plain values."""

@@ -4,11 +4,12 @@ A dry run for the bench: every device is opened through :func:`drivers.registry.
 (which verifies identity and layout before anything is written), asked for its ``probe()``
 (identity and feedback: PLC CPU info, DB sizes, drive state; servo model, ID, position,
 voltage, temperature: whatever the driver reports) and closed. No motion is commanded: no
-exchange, no enable. Each device is opened with its driver's ``passive_options`` (the servo:
-``torque_on_open: false``, so its torque is left as found); the S7 driver's close leaves the
-drive in OFF1 with a zero setpoint (the standstill command). A device that does not answer
-is reported in one sentence and makes the whole probe fail with a
-:class:`~hil.errors.DeviceError` (exit code 3) once every device has been tried.
+exchange, no enable, no write at all on any device. Each device is opened with its driver's
+``passive_options`` (the servo: ``torque_on_open: false``, so its torque is left as found);
+the S7 driver writes its command block only once it has commanded the drive, so the probe
+leaves DB10 as it found it. A device that does not answer is reported in one sentence and
+makes the whole probe fail with a :class:`~hil.errors.DeviceError` (exit code 3) once every
+device has been tried.
 """
 
 from __future__ import annotations
