@@ -328,12 +328,13 @@ def test_wrong_servo_id(bench: Bench, tmp_path: Path,
     config = _config_at(bench, tmp_path, _set("devices.rudder.url",
                                               f"{bench.pty}?baud=115200&id=7"))
     goal = bench.servo.register("goal_position")
+    torque = bench.servo.register("torque_enable")
     result = _probe(capsys, config, "rudder")
     assert result.code == 3
     assert "rudder" in result.sentence and "id 7" in result.sentence
     # the pings reached the bus, but no write did: the servo's goal and torque are untouched
     assert bench.servo.register("goal_position") == goal
-    assert bench.servo.register("torque_enable") == 0
+    assert bench.servo.register("torque_enable") == torque
 
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="drops to user nobody, which needs root")

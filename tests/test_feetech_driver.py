@@ -412,6 +412,7 @@ def test_open_refuses_a_mismatched_servo_before_writing_anything() -> None:
 
     emu = SmsServoEmulator.from_options("rudder", {})
     url = emu.start()
+    goal = emu.register("goal_position")
     try:
         with pytest.raises(DeviceConfigError, match="model number"):
             SmsServo.from_url(url, "rudder", {"model_number": 1}).open()
@@ -423,6 +424,8 @@ def test_open_refuses_a_mismatched_servo_before_writing_anything() -> None:
             port.close()
         with pytest.raises(DeviceConfigError, match="angle limits 0..2100"):
             SmsServo.from_url(url, "rudder", {}).open()
-        assert not emu.torque_enabled and emu.register("goal_speed") == 0
+        # the driver's first write would be goal + speed (then torque): none came
+        assert emu.register("goal_position") == goal and emu.register("goal_speed") == 0
+        assert emu.torque_enabled  # as it powered up
     finally:
         emu.close()

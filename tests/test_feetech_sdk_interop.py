@@ -64,8 +64,67 @@ def test_sdk_write_moves_the_servo(sdk: Sdk) -> None:
     assert position == 2548
 
 
+# the vendor's read_write example for SMS/STS servos (SCServo_Python), as it is written:
+# goal acceleration and speed, then per goal a write of the goal position and reads of present
+# position + speed until within its moving threshold; no torque write anywhere
+ADDR_STS_GOAL_ACC, ADDR_STS_GOAL_POSITION, ADDR_STS_GOAL_SPEED = 41, 42, 46
+ADDR_STS_PRESENT_POSITION, ADDR_TORQUE_ENABLE, ADDR_MOVING = 56, 40, 66
+SCS_MOVING_STATUS_THRESHOLD = 20
+
+
+def _present(ph: Any, port: Any) -> int | None:
+    """Present position by the example's read4ByteTxRx (position low word, speed high word);
+    None when the SDK's 34 ms wall-clock timeout expired (this VM can pause that long)."""
+    value, result, error = ph.read4ByteTxRx(port, 3, ADDR_STS_PRESENT_POSITION)
+    return int(scs.SCS_LOWORD(value)) if result == scs.COMM_SUCCESS and error == 0 else None
+
+
+def test_the_vendor_example_moves_the_servo_from_power_on(sdk: Sdk) -> None:
+    emulator, port, ph = sdk
+    assert emulator.torque_enabled  # an STS/SMS servo powers up with torque on
+    assert ph.write1ByteTxRx(port, 3, ADDR_STS_GOAL_ACC, 0) == (scs.COMM_SUCCESS, 0)
+    assert ph.write2ByteTxRx(port, 3, ADDR_STS_GOAL_SPEED, 0) == (scs.COMM_SUCCESS, 0)
+    for goal in (1500, 2600):
+        assert ph.write2ByteTxRx(port, 3, ADDR_STS_GOAL_POSITION, goal) == (scs.COMM_SUCCESS, 0)
+        deadline = time.monotonic() + 5.0
+        position = _present(ph, port)
+        while (position is None or abs(goal - position) > SCS_MOVING_STATUS_THRESHOLD) and (
+                time.monotonic() < deadline):
+            position = _present(ph, port)
+        assert position is not None and abs(goal - position) <= SCS_MOVING_STATUS_THRESHOLD
+
+
+def test_torque_off_frees_the_shaft_and_a_goal_write_does_not_move_it(sdk: Sdk) -> None:
+    emulator, port, ph = sdk
+    start = emulator.register("present_position")
+    assert ph.write1ByteTxRx(port, 3, ADDR_TORQUE_ENABLE, 0) == (scs.COMM_SUCCESS, 0)
+    assert ph.read1ByteTxRx(port, 3, ADDR_TORQUE_ENABLE)[:2] == (0, scs.COMM_SUCCESS)
+    assert ph.write2ByteTxRx(port, 3, ADDR_STS_GOAL_POSITION, start + 600) == (
+        scs.COMM_SUCCESS, 0)
+    assert emulator.register("goal_position") == start + 600  # the write was taken...
+    # ... and nothing moves: watched for 0.5 s, at 8 rad/s the goal is ~0.46 rad (0.06 s) away
+    deadline = time.monotonic() + 0.5
+    seen: set[int] = set()
+    while time.monotonic() < deadline:
+        position = _present(ph, port)
+        if position is not None:
+            seen.add(position)
+        moving, result, _ = ph.read1ByteTxRx(port, 3, ADDR_MOVING)
+        assert result != scs.COMM_SUCCESS or moving == 0
+    assert seen == {start}
+    # torque back on: it goes to the goal it was given
+    assert ph.write1ByteTxRx(port, 3, ADDR_TORQUE_ENABLE, 1) == (scs.COMM_SUCCESS, 0)
+    deadline = time.monotonic() + 5.0
+    position = _present(ph, port)
+    while (position is None or abs(start + 600 - position) > 1) and time.monotonic() < deadline:
+        position = _present(ph, port)
+    assert position == start + 600
+
+
 def test_sdk_sync_read_and_sync_write(sdk: Sdk) -> None:
     emulator, port, ph = sdk
+    # torque off: the goal below is taken but the shaft stays, so present position is still
+    assert ph.write1ByteTxRx(port, 3, ADDR_TORQUE_ENABLE, 0) == (scs.COMM_SUCCESS, 0)
     writer = scs.GroupSyncWrite(port, ph, 42, 2)
     assert writer.addParam(3, [0x10, 0x07])  # 1808 little-endian
     assert writer.txPacket() == scs.COMM_SUCCESS

@@ -516,8 +516,8 @@ class SmsServoEmulator:
                 self._eeprom = bytes(eeprom)
             touched_goal |= _GOAL <= a < _GOAL + 2
         if self._mem[_REG["torque_enable"].address] == 0:
-            self._vel = 0.0
-        if touched_goal:
+            self._vel = 0.0   # torque off: the shaft is free, a new goal does not move it
+        elif touched_goal:
             self._set("moving", 1)
 
     def _refresh_feedback(self, t: float) -> None:

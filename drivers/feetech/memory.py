@@ -108,7 +108,9 @@ SMS_TABLE: tuple[Register, ...] = (
     _r("speed_p_gain", 37, 1, "rw", 10),
     _r("overcurrent_time", 38, 1, "rw", 200),
     _r("speed_i_gain", 39, 1, "rw", 10),
-    _r("torque_enable", 40, 1, "rw", 0),
+    _r("torque_enable", 40, 1, "rw", 1,
+       doc="torque switch: 0 off (the shaft is free, goal writes do not move it), 1 on; an "
+           "STS/SMS servo powers up with torque on and holds where it stands"),
     _r("acceleration", 41, 1, "rw", 0, scale=ACCELERATION_UNIT * RAD_PER_COUNT, unit="rad/s^2"),
     _r("goal_position", 42, 2, "rw", CENTRE_COUNTS, sign_bit=15, unit="count"),
     _r("goal_time", 44, 2, "rw", 0, unit="ms"),
