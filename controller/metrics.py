@@ -1,6 +1,8 @@
 """Table 1's performance indices and the input extremes of a run.
 
-Over the window [start, end] (clipped to the run): ``mse_p`` = mean(x_e^2 + y_e^2) (squared
+Over the window [start, end] (:func:`mse_window`: the configured one where the run covers it,
+the part of it that ran when the run was cut short, the whole run when it ended before the
+window began; never a single sample): ``mse_p`` = mean(x_e^2 + y_e^2) (squared
 distance to the virtual target, both path-frame errors), ``mse_y`` = mean(y_e^2) (cross-track
 only), ``mse_a`` = mean(psi_e^2) with psi_e = psi - psi_d (LOS heading; psi - psi_F would add the
 steady crab angle every controller shares), ``mse_u`` = mean((u - u_d)^2), ``mse_r`` =
@@ -18,6 +20,10 @@ from plant.params import InputLimits
 
 MetricValue = float | int | str | tuple[float, float]
 
+MIN_WINDOW_TICKS = 2
+"""Fewest ticks an MSE is taken over: a window with fewer is not used (a one-sample MSE is
+one squared error, not a mean)."""
+
 
 class Series(Protocol):
     """Anything that returns a recorded column by name (a SimResult, a dict of arrays)."""
@@ -31,15 +37,40 @@ def _mean_sq(a: np.ndarray) -> float:
     return float(np.mean(np.square(a))) if a.size else float("nan")
 
 
+def mse_window(t: np.ndarray, window_s: tuple[float, float]
+               ) -> tuple[tuple[float, float], str, np.ndarray]:
+    """The window the MSEs of a run with tick times ``t`` [s] are taken over, given the
+    configured ``window_s`` = (start, end) [s]: ``((start, end), why, mask of t)``. The
+    configured window where the run covers it; its part that ran, if at least
+    :data:`MIN_WINDOW_TICKS` of it did; else the whole run; an empty mask when even the run
+    has fewer ticks than that."""
+    eps = 1e-9
+    first, last = (float(t[0]), float(t[-1])) if t.size else (0.0, 0.0)
+    start, end = max(window_s[0], first), min(window_s[1], last)
+    inside = (t >= start - eps) & (t <= end + eps)
+    if end >= start and np.count_nonzero(inside) >= MIN_WINDOW_TICKS:
+        if last >= window_s[1] - eps:
+            return (start, end), "the configured window", inside
+        return (start, end), (f"the part of the configured window [{window_s[0]:g}, "
+                              f"{window_s[1]:g}] s that ran: the run ended at {last:.2f} s"
+                              ), inside
+    whole = np.ones(t.shape, dtype=bool)
+    if t.size >= MIN_WINDOW_TICKS:
+        return (first, last), (f"the whole run: it ended at {last:.2f} s, before the "
+                               f"configured window [{window_s[0]:g}, {window_s[1]:g}] s "
+                               "began"), whole
+    return (first, last), (f"none: the run has {t.size} tick(s), fewer than "
+                           f"{MIN_WINDOW_TICKS}"), np.zeros(t.shape, dtype=bool)
+
+
 def compute_metrics(series: Series, limits: InputLimits, window_s: tuple[float, float],
                     dt: float) -> dict[str, MetricValue]:
-    """The MSEs over ``window_s`` = (start, end) [s] and the input extremes of the run, from
-    series ``t, x_e, y_e, psi_e, e_psi, u, u_d, r, r_d, tau_*_cmd, tau_*, d_*, d_*_hat`` recorded
-    every ``dt`` [s]."""
+    """The MSEs over the window :func:`mse_window` picks from the configured ``window_s`` =
+    (start, end) [s] (which one, and why, in ``mse_window_s``, ``mse_window_reason``) and the
+    input extremes of the run, from series ``t, x_e, y_e, psi_e, e_psi, u, u_d, r, r_d,
+    tau_*_cmd, tau_*, d_*, d_*_hat`` recorded every ``dt`` [s]."""
     t = series["t"]
-    end = min(window_s[1], float(t[-1]) if t.size else 0.0)
-    start = min(window_s[0], end)
-    win = (t >= start - 1e-9) & (t <= end + 1e-9)
+    (start, end), reason, win = mse_window(t, window_s)
 
     def w(name: str) -> np.ndarray:
         return series[name][win]
@@ -51,6 +82,9 @@ def compute_metrics(series: Series, limits: InputLimits, window_s: tuple[float, 
     sat_r = (tau_r_cmd < limits.tau_r_min) | (tau_r_cmd > limits.tau_r_max)
     metrics: dict[str, MetricValue] = {
         "mse_window_s": (start, end),
+        "mse_window_reason": reason,
+        "mse_window_ticks": int(np.count_nonzero(win)),
+        "mse_window_configured_s": (float(window_s[0]), float(window_s[1])),
         "mse_p": _mean_sq(np.hypot(x_e, y_e)),
         "mse_y": _mean_sq(y_e),
         "rms_y_e": float(np.sqrt(_mean_sq(y_e))),

@@ -276,8 +276,10 @@ def scenario_line(config: Config) -> str:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """``hil report``: redraw the figures of a run directory, or the overlaid figures of a
-    comparison directory, from its files."""
-    from hil.data.record import TICKS_FILE
+    comparison directory, from its files; a run directory without ``metrics.json`` (its
+    process was killed) gets one rebuilt from its ticks, with status ``lost``."""
+    from hil.data.rebuild import rebuild_metrics
+    from hil.data.record import METRICS_FILE, TICKS_FILE
     from hil.data.report import redraw
     from hil.sim.compare import COMPARISON_FILE, redraw_comparison
 
@@ -286,6 +288,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     if (run_dir / COMPARISON_FILE).is_file():
         written += redraw_comparison(run_dir)  # one run's own: hil report RUN_DIR/NAME
     elif (run_dir / TICKS_FILE).is_file():
+        if not (run_dir / METRICS_FILE).is_file():  # its hil process was killed
+            metrics = rebuild_metrics(run_dir)
+            print(f"{run_dir / METRICS_FILE}: rebuilt from the ticks on disk "
+                  f"({metrics['ticks']} ticks), status {metrics['status']}")
         written += redraw(run_dir)
         bench_figures = _optional("hil.data.bench_figures")
         if bench_figures is not None:

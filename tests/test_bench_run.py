@@ -269,13 +269,52 @@ def _wait_gone(pids: list[int], timeout: float = 15.0) -> list[int]:
     return [p for p in pids if _alive(p)]
 
 
+MSE_KEYS = ("mse_p", "mse_y", "mse_a", "mse_e_psi", "mse_u", "mse_r", "rms_y_e", "tau_u_min",
+            "tau_u_max", "tau_r_max_abs", "saturated_u_s", "saturated_r_s")
+
+
 @pytest.mark.timeout(90)
-def test_kill_9_of_the_supervisor_loses_at_most_a_second_of_rows_and_the_children_make_safe(
+def test_sigint_at_5_s_keeps_every_metric_over_the_whole_run(tmp_path: Path) -> None:
+    """The MSE window [20, 120] s never began: every metric is over the whole 5 s that ran,
+    and metrics.json says so (it was a one-sample MSE over [t_end, t_end])."""
+    out = tmp_path / "sigint5"
+    process, run = _start_and_wait(out, "--duration", "30", rows=500)
+    try:
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 130, err
+    metrics = run.metrics
+    assert metrics["status"] == "interrupted" and metrics["ticks"] >= 500
+    for key in MSE_KEYS:
+        assert isinstance(metrics[key], float), (key, metrics.get(key))
+    t = run.ticks()["t"]
+    assert metrics["mse_window_s"] == [0.0, pytest.approx(t[-1])]
+    assert metrics["mse_window_ticks"] == len(t) == metrics["ticks"]
+    assert metrics["mse_window_configured_s"] == [20.0, 120.0]
+    assert metrics["mse_window_reason"].startswith("the whole run: it ended at ")
+    assert metrics["mse_p"] > 1.0  # the first seconds, far off the path, are in it
+
+
+@pytest.mark.timeout(120)
+def test_kill_9_of_the_supervisor_loses_at_most_a_quarter_second_of_rows_and_report_rebuilds(
         emulators: dict[str, EmulatorProcess], tmp_path: Path) -> None:
     out = tmp_path / "kill9"
     process, run = _start_and_wait(out, "--duration", "60", *_plain_urls(emulators), rows=200)
     try:
         started = next(e for e in run.events if e["kind"] == "started")
+        # the kill lands 0.4 s after a flush was seen (the table grew), not right after one:
+        # flushing every 0.5 s would lose ~0.45 s here, flushing every 0.1 s at most 0.15 s
+        ticks_file, size = out / "ticks.csv", (out / "ticks.csv").stat().st_size
+        deadline = time.monotonic() + 10
+        while ticks_file.stat().st_size == size and time.monotonic() < deadline:
+            time.sleep(0.005)  # polling for the next flush, with a deadline
+        kill_at = time.monotonic() + 0.4
+        while time.monotonic() < kill_at:
+            time.sleep(0.005)  # choosing the moment of the kill (not synchronisation)
         process.kill()
         killed_at = time.monotonic()
         process.communicate(timeout=10)
@@ -289,13 +328,31 @@ def test_kill_9_of_the_supervisor_loses_at_most_a_second_of_rows_and_the_childre
     assert snapshot["state"] != "operation_enabled" and abs(snapshot["speed_rad_s"]) < 2.0
     assert emulators["rudder"].call("get_goal_rad") == pytest.approx(0.0, abs=1e-3)
     ticks = run.ticks()
-    produced = (killed_at - started["t0_monotonic"]) * 100.0
     assert np.array_equal(ticks["tick"], np.arange(len(ticks["tick"])))
-    assert produced - len(ticks["tick"]) <= 100 + 5, (produced, len(ticks["tick"]))
+    ran_s = killed_at - started["t0_monotonic"]   # what the control loop ran before the kill
+    kept_s = float(ticks["t"][-1]) + 0.01          # what the tick table holds
+    assert ran_s - kept_s <= 0.25, (ran_s, kept_s)
     deadline = time.monotonic() + 10
     while set(started["shm"]) & set(os.listdir("/dev/shm")) and time.monotonic() < deadline:
         time.sleep(0.05)  # the resource tracker unlinks once the last child closed its fd
     assert not set(started["shm"]) & set(os.listdir("/dev/shm"))
+
+    # no metrics.json: hil report rebuilds it (status lost) and draws every figure
+    assert not (out / "metrics.json").exists()
+    report = subprocess.run([HIL, "report", str(out)], capture_output=True, text=True,
+                            timeout=60, cwd=ROOT)
+    assert report.returncode == 0, report.stderr
+    assert "rebuilt" in report.stdout and "status lost" in report.stdout
+    metrics = run.metrics
+    assert metrics["status"] == "lost" and metrics["rebuilt"] is True
+    assert metrics["ticks"] == len(ticks["tick"]) and metrics["rate_hz"] == 100.0
+    for key in MSE_KEYS:
+        assert isinstance(metrics[key], float), (key, metrics.get(key))
+    assert metrics["mse_window_reason"].startswith("the whole run")
+    assert metrics["devices"]["propeller"]["latency_p50_us"] > 0
+    for name in ("fig2_path.png", "fig3_errors.png", "fig13_bench_path.png",
+                 "fig15_bench_inputs.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
 
 def _kill_child_and_collect(process: subprocess.Popen[str], run: Run, child: str) -> str:

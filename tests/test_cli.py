@@ -232,6 +232,12 @@ def test_a_stopped_run_closes_its_files(tmp_path: Path, signum: int, code: int,
     assert 0 < len(ticks) < 200_000 and metrics["ticks"] == len(ticks)
     assert (ticks == range(len(ticks))).all()
     assert read_events(out / "events.jsonl")[-1]["kind"] == "interrupted"
+    # the metrics of what ran, over the part of the MSE window that did (or the whole run)
+    for key in ("mse_p", "mse_y", "mse_a", "mse_u", "mse_r", "tau_u_max", "saturated_u_s"):
+        assert isinstance(metrics[key], float), key
+    start, end = metrics["mse_window_s"]
+    assert metrics["mse_window_ticks"] >= 2 and end > start
+    assert end <= (len(ticks) - 1) * 1e-3 + 1e-6 and metrics["mse_window_reason"]
 
 
 # -- hil emulate ---------------------------------------------------------------------------

@@ -62,7 +62,9 @@ def test_result_metrics_name_the_run() -> None:
     m = simulate(SHORT).metrics
     assert (m["controller"], m["status"], m["ticks"]) == ("proposed", "ok", 2000)
     assert m["duration_s"] == pytest.approx(2.0)
-    assert m["mse_window_s"] == (pytest.approx(1.999), pytest.approx(1.999))  # clipped to the run
+    # the run ended before the configured window began: the MSEs are over the whole run
+    assert m["mse_window_s"] == (0.0, pytest.approx(1.999))
+    assert m["mse_window_ticks"] == 2000 and "the whole run" in str(m["mse_window_reason"])
 
 
 def test_a_blown_up_run_is_reported_as_diverged_not_raised() -> None:

@@ -160,21 +160,12 @@ def bench_metrics(config: Any, settings: BenchSettings, duration_s: float, outco
         for key in ("requests", "errors", "retries", "timeouts", "reconnects"):
             stats.setdefault(key, None)
         metrics["devices"][name] = stats
-    if ticks:
-        metrics.update(_sim_metrics(config, rows, columns, rate))
+    if ticks:  # config is at the bench's rate: controller.rate_hz is bench.control_rate_hz
+        from hil.data.rebuild import sim_metrics
+
+        metrics.update(sim_metrics(config.scenario,
+                                   {name: rows[:, i] for i, name in enumerate(columns)}))
     return metrics
-
-
-def _sim_metrics(config: Any, rows: np.ndarray, columns: tuple[str, ...], rate: float
-                 ) -> dict[str, Any]:
-    from controller.metrics import compute_metrics
-
-    series = {name: rows[:, i] for i, name in enumerate(columns)}
-    window = (config.scenario.metrics.window_start_s, config.scenario.metrics.window_end_s)
-    try:
-        return dict(compute_metrics(series, config.scenario.limits, window, 1.0 / rate))
-    except (KeyError, ValueError, IndexError):
-        return {}
 
 
 def _draw_figures(run_dir: Path) -> None:

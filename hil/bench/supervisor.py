@@ -46,9 +46,10 @@ START_LEAD_S = 0.5
 """How far ahead of ``go`` the common start time is set [s]: time for the controller to
 enable the drives."""
 
-FLUSH_S = 0.5
-"""Longest time a recorded row stays in the supervisor's memory before it is written [s]:
-a ``kill -9`` of the supervisor loses at most this plus one watch period of rows."""
+FLUSH_S = 0.1
+"""Longest time a row stays in the supervisor's memory once drained from the ring, before it
+is handed to the OS [s]: a ``kill -9`` of the supervisor loses at most this plus one watch
+period (``POLL_S``) of rows, 0.15 s, whatever the tick rate (flushed by time, not volume)."""
 
 REAP_TIMEOUT_S = 5.0
 
@@ -372,14 +373,14 @@ class Supervisor:
         if ring is None:
             return
         rows = ring.drain()
+        for row in rows:
+            self.recorder.tick(row)
         now = time.monotonic()
         if now - self._flushed_at >= FLUSH_S:  # crash safety: rows reach the OS this often
             self.recorder.ticks.flush()
             self._flushed_at = now
         if not rows:
             return
-        for row in rows:
-            self.recorder.tick(row)
         self._last_row = rows[-1]
         self._chunks.append(np.array(rows)[:, self._keep])
 

@@ -11,7 +11,8 @@ A run directory (default ``runs/<YYYYmmdd-HHMMSS>-<name>/``) holds
 
 The writers are generic over column names so that the bench can add its own columns. They
 buffer in memory and push to the operating system at least every ``flush_interval_s`` of wall
-time, so a ``kill -9`` loses at most the last second of ticks.
+time (checked every few rows); the bench's supervisor also flushes by time, every 0.1 s, so a
+``kill -9`` of a bench run loses at most 0.15 s of ticks.
 """
 
 from __future__ import annotations

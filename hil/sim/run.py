@@ -18,6 +18,7 @@ from typing import Any
 from controller.base import ControlOutput
 from hil.config.loader import Config, to_yaml
 from hil.config.scenario import Scenario
+from hil.data.rebuild import sim_metrics
 from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter, count_rows
 from hil.sim.loop import TICK_COLUMNS, SimResult, simulate, tick_row
 from plant.disturbances import Disturbance3
@@ -80,6 +81,12 @@ def _finish_cut_short(recorder: RunRecorder, scenario: Scenario, status: str,
     t = max(ticks - 1, 0) / scenario.controller.rate_hz
     detail = {} if isinstance(err, KeyboardInterrupt) else {"error": repr(err)}
     recorder.event(status, max(ticks - 1, 0), t, **detail)
-    recorder.finish({"controller": scenario.controller.name, "status": status,
+    from hil.data.report import read_ticks  # matplotlib: imported only for a run cut short
+
+    try:  # the metrics of what ran (over the part of the MSE window that did)
+        metrics = sim_metrics(scenario, read_ticks(recorder.ticks.path))
+    except (OSError, ValueError):
+        metrics = {}
+    recorder.finish({**metrics, "controller": scenario.controller.name, "status": status,
                      "ticks": ticks, "duration_s": ticks / scenario.controller.rate_hz,
                      **detail})
