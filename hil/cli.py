@@ -382,7 +382,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a config: simulation, or the bench if it has devices")
     _add_config(run)
     run.add_argument("--out", metavar="DIR", help="run directory (default runs/<time>-<name>)")
-    run.add_argument("--duration", metavar="S", type=float, help="simulated duration [s]")
+    run.add_argument("--duration", metavar="S", type=float,
+                     help="length of the run [s]: simulated time without devices, real "
+                          "(wall-clock) seconds on the bench; default the config's duration_s")
     run.add_argument("--controller", choices=CONTROLLER_NAMES, help="controller to run")
     run.add_argument("--fault", metavar="SPEC", action="append", default=[],
                      help="inject a fault on a bench run (see docs/faults.md); repeatable")
@@ -404,7 +406,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="print the resolved config (every default) as YAML")
     check.set_defaults(handler=cmd_check)
 
-    report = sub.add_parser("report", help="(re)draw the figures of a run directory")
+    report = sub.add_parser("report", help="(re)draw the figures of a run directory (and "
+                            "rebuild the metrics of a killed run)")
     report.add_argument("run_dir", metavar="RUN_DIR", help="a run or comparison directory")
     report.set_defaults(handler=cmd_report)
 

@@ -191,6 +191,10 @@ def test_compare_prints_table_1_beside_the_paper(comparison: tuple[Path, str]) -
     expected = [ours["mse_p"] / 1e-4, ours["mse_a"] / 1e-3, ours["mse_u"] / 1e-3,
                 ours["mse_r"] / 1e-4]
     assert printed == pytest.approx(expected, rel=2e-2)
+    # every cell in the column's unit, never a second exponent inside an x1e-3 column
+    assert not [cell for cells in rows.values() for cell in cells if "e" in cell]
+    assert "MSE over t in [30, 45] s;" in stdout  # the last tick is at 44.999 s
+    assert "the baselines run unsaturated, as in the paper's Fig. 5" in stdout
     assert "baselines' demanded inputs exceed the limits: backstepping yes, sliding_mode yes" \
         in stdout
 
@@ -276,3 +280,27 @@ def test_emulate_refuses_an_unknown_device(tmp_path: Path,
     assert main(["emulate", str(config), "--only", "propeller"]) == 2
     err = capsys.readouterr().err
     assert str(config) in err and "'--only'" in err and "rudder" in err
+
+
+def test_run_help_says_the_duration_is_real_seconds_on_the_bench(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from hil.cli import build_parser
+
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "real (wall-clock) seconds on the bench" in text and "simulated time" in text
+
+
+def test_the_readme_usage_table_names_every_option_of_hil_run() -> None:
+    from hil.cli import build_parser
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    row = next(line for line in readme.splitlines() if line.startswith("| `hil run CONFIG"))
+    parser = build_parser()
+    run = parser._subparsers._group_actions[0].choices["run"]  # type: ignore[union-attr]
+    options = {o for a in run._actions for o in a.option_strings if o.startswith("--")}
+    # --set: the paragraph above the table gives it to every command that takes a CONFIG
+    assert "also takes `--set KEY=VALUE`" in readme
+    missing = sorted(o for o in options - {"--help", "--set"} if o not in row)
+    assert not missing, missing

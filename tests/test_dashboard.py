@@ -106,6 +106,31 @@ def test_live_updates_are_throttled_and_the_last_snapshot_stays_on_screen() -> N
         assert not dash.update({**SNAPSHOT, "tick": 6464})
         assert dash.redraws == 1
     screen = Text.from_ansi(out.getvalue()).plain
-    assert "4242" in screen
-    assert "5353" not in screen
-    assert "6464" in screen.rsplit("tick", 1)[1]  # stop() leaves the last snapshot on screen
+    assert "4243" in screen  # tick 4242: 4243 ticks done
+    assert "5354" not in screen
+    # stop() leaves the last snapshot on screen: tick 6464 is the 6465th tick done
+    assert "6465" in screen.rsplit("ticks done", 1)[1]
+
+
+def test_the_window_of_the_lateness_and_latency_figures_is_labelled() -> None:
+    text = rendered({**SNAPSHOT, "stats_window": "last 1.0 s"})
+    assert "lateness, latency over" in text and "last 1.0 s" in text
+    assert "latency over the last 1.0 s; counters over the whole run" in text
+
+
+def test_the_last_screen_shows_the_whole_run() -> None:
+    """The newcomer's run: the last second had 41 us of lateness at most, the run 17,415 us;
+    12000 ticks completed, the last one numbered 11999."""
+    from hil.bench.runner import final_snapshot
+
+    last = {**SNAPSHOT, "tick": 11999, "lateness_max_us": 41.0, "lateness_p99_us": 30.0,
+            "stats_window": "last 1.0 s"}
+    metrics = {"status": "completed", "ticks": 12000, "overruns": 9,
+               "lateness_p50_us": 12.0, "lateness_p99_us": 250.0, "lateness_max_us": 17415.0,
+               "devices": {"propeller": {"latency_p50_us": 310.0, "latency_p99_us": 990.0,
+                                         "requests": 12000, "errors": 0, "retries": None}}}
+    text = rendered(final_snapshot(last, metrics))
+    assert "17415" in text and "12/250" in text and " 41 " not in text
+    assert "310/990" in text and "11999" not in text
+    assert text.split("ticks done", 1)[1].split()[0] == "12000"
+    assert "latency and counters over the whole run" in text and "completed" in text

@@ -25,6 +25,9 @@ key is optional: a missing, ``None`` or NaN value shows as ``-``.
 ``lateness_p50_us`` ... ``_max_us``  control tick lateness percentiles [us]
 ``devices``                          ``{NAME: {ok, state, latency_p50_us, latency_p99_us,
                                      requests, errors, retries, timeouts, reconnects}}``
+``stats_window``                     what the lateness and latency figures cover (``last 1.0
+                                     s`` while running, ``whole run`` at the end); the
+                                     counters are always whole-run totals
 ``status``                           one word on the run (``running``, ``stopping``, ...)
 ===================================  ==========================================================
 """
@@ -130,6 +133,7 @@ def _state_block(out: Text, s: Mapping[str, Any]) -> None:
     n = _number
     u, u_d = n(s, "u"), n(s, "u_d")
     overruns = n(s, "overruns")
+    tick = n(s, "tick")
     _pairs_block(out, [
         ("vehicle", [
             ("position x, y [m]", f"{_fmt(n(s, 'x'), '.2f')}, {_fmt(n(s, 'y'), '.2f')}", ""),
@@ -148,12 +152,13 @@ def _state_block(out: Text, s: Mapping[str, Any]) -> None:
         ]),
         ("timing", [
             ("rate [Hz]", _fmt(n(s, "rate_hz"), ".0f"), ""),
-            ("tick", _fmt(n(s, "tick"), ".0f"), ""),
+            ("ticks done", _fmt(None if tick is None else tick + 1, ".0f"), ""),
             ("overruns", _fmt(overruns, ".0f"), "bold yellow" if overruns else "green"),
             ("lateness p50/p99 [us]",
              f"{_fmt(n(s, 'lateness_p50_us'), '.0f')}/{_fmt(n(s, 'lateness_p99_us'), '.0f')}",
              ""),
             ("lateness max [us]", _fmt(n(s, "lateness_max_us"), ".0f"), ""),
+            ("lateness, latency over", str(s.get("stats_window") or "-"), "dim"),
         ]),
     ])
 
@@ -199,6 +204,11 @@ def _devices_block(out: Text, s: Mapping[str, Any]) -> None:
                     *((_fmt(_number(device, key), ".0f"), 10, ">", "") for key in _COUNTERS)])
     if not devices:
         _line(out, [("-", 18, "<", ""), ("no devices", 12, "<", "dim")])
+    window = s.get("stats_window")
+    if window:
+        _line(out, [(f"latency over the {window}; counters over the whole run"
+                     if window != "whole run" else "latency and counters over the whole run",
+                     78, "<", "dim")])
 
 
 def _progress(s: Mapping[str, Any]) -> tuple[Text, ProgressBar]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import signal
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -70,15 +71,18 @@ def run_bench(config: Any, args: Any = None) -> int:
     previous_term = signal.signal(signal.SIGTERM, on_sigterm)
     try:
         outcome = supervisor.run()
+    except BaseException:
+        if dashboard is not None:
+            dashboard.stop()
+        raise
     finally:
         signal.signal(signal.SIGINT, previous)
         signal.signal(signal.SIGTERM, previous_term)
-        if dashboard is not None:
-            if supervisor.last_snapshot:
-                dashboard.update({**supervisor.last_snapshot,
-                                  "status": supervisor.outcome.status}, force=True)
-            dashboard.stop()
     metrics = bench_metrics(config, settings, duration, outcome, supervisor.kept_columns)
+    if dashboard is not None:
+        if supervisor.last_snapshot:
+            dashboard.update(final_snapshot(supervisor.last_snapshot, metrics), force=True)
+        dashboard.stop()
     recorder.event("finished", int(metrics["ticks"]), float(metrics["duration_s"]),
                    source="supervisor", status=outcome.status, reason=outcome.reason)
     recorder.finish(metrics)
@@ -86,6 +90,24 @@ def run_bench(config: Any, args: Any = None) -> int:
         _draw_figures(run_dir)
     _report(outcome, metrics, run_dir)
     return 0 if outcome.status == "completed" else (outcome.exit_code or 1)
+
+
+def final_snapshot(last: Mapping[str, Any], metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """The dashboard's last screen: the last tick's values with the whole run's lateness and
+    latency figures (while running they cover the last second), the run's status and its
+    last tick (``ticks done`` = ``metrics['ticks']``)."""
+    snapshot = {**last, "status": metrics["status"], "stats_window": "whole run",
+                "overruns": metrics["overruns"]}
+    for key in ("lateness_p50_us", "lateness_p99_us", "lateness_max_us"):
+        snapshot[key] = metrics.get(key)
+    if metrics.get("ticks"):
+        snapshot["tick"] = int(metrics["ticks"]) - 1
+    devices = dict(last.get("devices") or {})
+    for name, stats in (metrics.get("devices") or {}).items():
+        devices[name] = {**devices.get(name, {"ok": True, "state": "ok"}),
+                         **{k: v for k, v in stats.items() if v is not None}}
+    snapshot["devices"] = devices
+    return snapshot
 
 
 def _columns(config: Any) -> tuple[str, ...]:

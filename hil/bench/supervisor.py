@@ -393,6 +393,9 @@ class Supervisor:
         kept = self.kept_columns
         lateness = (np.concatenate([c[:, kept.index("lateness_us")] for c in recent])
                     if recent else np.empty(0))
+        i_t = kept.index("t")
+        dt = 1.0 / self.settings.control_rate_hz
+        span_s = float(recent[-1][-1, i_t] - recent[0][0, i_t]) + dt if recent else 0.0
         devices = {}
         for name in self.device_names:
             lat = np.concatenate([c[:, kept.index(f"{name}_latency_us")]
@@ -409,7 +412,7 @@ class Supervisor:
             "lateness_p50_us": float(np.percentile(lateness, 50)) if lateness.size else None,
             "lateness_p99_us": float(np.percentile(lateness, 99)) if lateness.size else None,
             "lateness_max_us": float(np.max(lateness)) if lateness.size else None,
-            "devices": devices, "status": status})
+            "devices": devices, "status": status, "stats_window": f"last {span_s:.1f} s"})
         self.last_snapshot = snapshot
         self.on_snapshot(snapshot)
 

@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rich.table import Table
 
 from controller.spec import CONTROLLER_NAMES
@@ -72,6 +73,7 @@ def run_comparison(config: Config, out_dir: str | Path,
         "scenario": config.scenario.name,
         "duration_s": config.scenario.duration_s,
         "limits": dataclasses.asdict(config.scenario.limits),
+        "saturate_baselines": config.scenario.controller.saturate_baselines,
         "table1_scale": TABLE1_SCALE,
         "paper": {name: PAPER_TABLE1[name] for name in controllers if name in PAPER_TABLE1},
         "controllers": runs,
@@ -130,10 +132,19 @@ def check_claims(metrics: Mapping[str, Mapping[str, Any]], limits: Any) -> dict[
 
 
 def _scaled(value: Any, key: str) -> str:
-    if not isinstance(value, int | float):
+    """``value`` in the column's unit (x TABLE1_SCALE), three significant digits, never in
+    exponent notation (``0.000177`` in an x1e-3 column, not ``1.77e-04``)."""
+    if not isinstance(value, int | float) or not math.isfinite(value):
         return "-"
     scaled = value / TABLE1_SCALE[key]
-    return f"{scaled:.3g}" if abs(scaled) >= 1e-3 or scaled == 0 else f"{scaled:.2e}"
+    return str(np.format_float_positional(scaled, precision=3, unique=False, fractional=False,
+                                          trim="-"))
+
+
+def _seconds(value: float) -> str:
+    """A window bound [s] as printed: to 10 ms (the last tick of a 200 s run at 1 kHz is at
+    199.999 s, and its window ends with the run: 200)."""
+    return f"{round(float(value), 2):g}"
 
 
 def table1(comparison: Mapping[str, Any]) -> Table:
@@ -141,8 +152,8 @@ def table1(comparison: Mapping[str, Any]) -> Table:
     in Table 1's scaled units."""
     runs: list[Mapping[str, Any]] = list(comparison["controllers"].values())
     window = runs[0].get("metrics", {}).get("mse_window_s") if runs else None
-    caption = ("MSE over t in [{:g}, {:g}] s; the paper's over a window it does not state"
-               .format(*window) if window else None)
+    caption = (f"MSE over t in [{_seconds(window[0])}, {_seconds(window[1])}] s; the paper's "
+               "over a window it does not state" if window else None)
     table = Table(title=f"Table 1: {comparison['scenario']}, ours and the paper's",
                   caption=caption)
     table.add_column("controller")
@@ -164,8 +175,14 @@ def table1(comparison: Mapping[str, Any]) -> Table:
 def inputs_table(comparison: Mapping[str, Any]) -> Table:
     """Each run's demanded and applied input extremes beside the saturation limits."""
     limits = comparison["limits"]
+    caption = None
+    if not comparison.get("saturate_baselines", True):
+        caption = ("the baselines run unsaturated, as in the paper's Fig. 5 "
+                   "(controller.saturate_baselines: false): their applied inputs are their "
+                   "demands, outside the limits; the proposed controller's are clipped to them")
     table = Table(title=f"Inputs: tau_u in [{limits['tau_u_min']:g}, {limits['tau_u_max']:g}] N,"
-                        f" tau_r in [{limits['tau_r_min']:g}, {limits['tau_r_max']:g}] N m")
+                        f" tau_r in [{limits['tau_r_min']:g}, {limits['tau_r_max']:g}] N m",
+                  caption=caption)
     for header in ("controller", "tau_u max\n[N]\ndemanded", "\n\napplied",
                    "|tau_r| max\n[N m]\ndemanded", "\n\napplied", "demanded\noutside\ns"):
         table.add_column(header, justify="left" if header == "controller" else "right")
