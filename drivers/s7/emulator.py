@@ -172,6 +172,7 @@ class V90Emulator:
                                            for db, size in tags.needed_sizes().items()}
         self._writes: deque[dict[str, Any]] = deque(maxlen=WRITES_KEPT)
         self._write_count = 0
+        self._writes_lock = threading.Lock()   # not the model's: a write never waits a scan
 
     @classmethod
     def from_options(cls, name: str, options: Mapping[str, Any] | None) -> V90Emulator:
@@ -319,7 +320,7 @@ class V90Emulator:
         if buf is not None and lock is not None:
             with lock:
                 data = bytes(buf[start:start + size])
-        with self._lock:
+        with self._writes_lock:
             self._write_count += 1
             self._writes.append({"db": db, "start": start, "size": size, "data": data})
 
@@ -420,7 +421,7 @@ class V90Emulator:
     def writes(self) -> dict[str, Any]:
         """Every client write so far: ``count`` and the last :data:`WRITES_KEPT` of them
         (``db``, ``start``, ``size``, the ``data`` as it stood after the write)."""
-        with self._lock:
+        with self._writes_lock:
             return {"count": self._write_count, "last": list(self._writes)}
 
     def db_bytes(self, db: int) -> bytes:
