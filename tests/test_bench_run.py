@@ -431,6 +431,7 @@ def test_a_drive_held_in_switching_on_inhibited_is_diagnosed_within_the_enable_t
     """STO active on the soft-PLC's V90: exit 3 (a device problem), not the heartbeat's 4."""
     run = _hil_run(tmp_path / "sto", "--duration", "30",
                    "--set", "devices.propeller.emulator.sto_active=true")
+    ended_at = time.monotonic()
     assert run.code == 3, run.err
     sentence = _one_sentence(run.err)
     assert sentence.startswith("faulted: propeller (s7://127.0.0.1:")
@@ -439,8 +440,10 @@ def test_a_drive_held_in_switching_on_inhibited_is_diagnosed_within_the_enable_t
     assert "bit 6 switching on inhibited" in sentence and "STO active" in sentence
     metrics = run.metrics
     assert metrics["status"] == "faulted" and metrics["exit_code"] == 3 and metrics["ticks"] == 0
-    # the enable gave up after its 2 s: the whole run, processes' start-up included, is short
-    assert metrics["wall_s"] < 2.0 + 15.0
+    # the enable (from go, 0.5 s before t0) gave up after its 2 s; then the safe sequence and
+    # the teardown: hil had exited well before the 30 s run would have
+    started = next(e for e in run.events if e["kind"] == "started")
+    assert ended_at - started["t0_monotonic"] < 2.0 + 6.0
     assert not [e for e in run.events if e["kind"] == "device_enabled"]
     assert not [pid for pid in run.pids() if _alive(pid)]
 
