@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
+import numpy as np
 import pytest
 import snap7
 from snap7 import util
@@ -449,3 +450,22 @@ def test_emu_url_runs_the_emulator_in_a_child_process() -> None:
         assert faulted
     finally:
         drive.close()
+
+
+def test_a_drive_held_by_sto_is_named_in_its_state_and_the_caller_kept_alive_meanwhile(
+        make_emulator: Any, make_drive: Any) -> None:
+    emulator = make_emulator(sto_active=True)
+    drive = make_drive(emulator.url)
+    polls: list[float] = []
+    started = time.monotonic()
+    with pytest.raises(DeviceTimeoutError) as caught:
+        drive.enable(timeout=0.3, on_poll=lambda: polls.append(time.monotonic()))
+    message = str(caught.value)
+    assert message.startswith(f"propeller ({emulator.url}): the drive did not reach "
+                              "'operation enabled' within 0.3 s: it stays in 'switching on "
+                              "inhibited' (ZSW1 0x")
+    assert "bit 6 switching on inhibited" in message and "STO active" in message
+    # the caller's sign of life came all along the wait, never more than 0.25 s apart
+    gaps = np.diff([started, *polls, time.monotonic()])
+    assert len(polls) >= 5 and gaps.max() < 0.25, gaps.max()
+    assert emulator.state() == "switching_on_inhibited"

@@ -165,3 +165,36 @@ def test_plc_quantises_the_setpoint_like_telegram_1() -> None:
     step = drive.p.reference_speed_rad_s / pd.NORM
     assert status["setpoint_rad_s"] == pytest.approx(round(100.0 / step) * step)
     assert status["setpoint_rad_s"] != 100.0
+
+
+def test_zsw1_decodes_to_the_state_the_drive_is_in() -> None:
+    """pd.drive_state reads back from ZSW1 alone the state the model is in, at each step."""
+    drive = V90Drive()
+    on_no_enable = pd.STW1_RUN & ~pd.STW1_ENABLE_OPERATION
+    seen = []
+    for stw1 in (0, pd.STW1_READY, on_no_enable, pd.STW1_RUN):
+        zsw1 = drive.step(SCAN, stw1, 0.0)
+        seen.append((drive.state.value, pd.drive_state(zsw1)))
+    drive.raise_fault(7900)
+    seen.append((drive.state.value, pd.drive_state(drive.step(SCAN, pd.STW1_READY, 0.0))))
+    assert seen == [("switching_on_inhibited", "switching on inhibited"),
+                    ("ready_to_switch_on", "ready to switch on"),
+                    ("switched_on", "switched on"),
+                    ("operation_enabled", "operation enabled"),
+                    ("fault", "fault")]
+    assert pd.drive_state(0) == "not ready to switch on"
+    assert set(pd.CAUSES) == {"fault", "switching on inhibited", "not ready to switch on",
+                              "ready to switch on", "switched on"}
+
+
+def test_sto_holds_the_drive_in_switching_on_inhibited_whatever_stw1_says() -> None:
+    drive = enabled()
+    drive.sto_active = True
+    zsw1 = run(drive, 0.05, pd.STW1_RUN, 100.0)
+    assert drive.state is DriveState.SWITCHING_ON_INHIBITED and not drive.pulses_on
+    assert pd.describe_zsw1(zsw1).startswith(f"0x{zsw1:04X}: ")
+    assert "bit 6 switching on inhibited" in pd.describe_zsw1(zsw1)
+    drive.sto_active = False  # STO closed again: the normal walk to operation enabled
+    run(drive, 0.01, pd.STW1_READY)
+    run(drive, 0.01, pd.STW1_RUN)
+    assert drive.state is DriveState.OPERATION_ENABLED
