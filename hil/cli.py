@@ -168,8 +168,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ConfigError("--fault", "used with a config that has devices (a bench run)",
                           args.fault[0], config.file)
     from hil.config.loader import to_data
-    from hil.data.record import METRICS_FILE, read_json
     from hil.data.report import RunData, draw_figures
+    from hil.data.rundir import RunStatus, read_metrics
     from hil.sim.run import run_to_dir
 
     console, err_console = Console(), Console(stderr=True)
@@ -179,18 +179,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         err_console.print("note: faults: are applied only on a bench run (with devices)")
     with _progress(err_console) as make:
         result = run_to_dir(config, run_dir, make(config.scenario.controller.name))
-    metrics = read_json(run_dir / METRICS_FILE)
+    metrics = read_metrics(run_dir)
     if not args.no_figures:
         columns = {name: result[name] for name in result.columns}
         draw_figures([RunData(config.scenario.controller.name, columns, metrics,
                               to_data(config))], run_dir)
     console.print(_metrics_table(metrics))
     console.print(f"wrote {run_dir}", markup=False)
-    return 0 if result.status == "ok" else 1
+    return 0 if result.status == RunStatus.COMPLETED else 1
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """``hil compare``: the three controllers on one scenario, Table 1 beside the paper's."""
+    from hil.data.rundir import RunStatus
     from hil.sim.compare import inputs_table, run_comparison, table1
 
     config = _load(args, _cli_overrides(args))
@@ -204,7 +205,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for line in claim_lines(comparison["claims"]):
         console.print(line)
     console.print(f"wrote {out_dir}", markup=False)
-    failed = [name for name, run in comparison["controllers"].items() if run["status"] != "ok"]
+    failed = [name for name, run in comparison["controllers"].items()
+              if run["status"] != RunStatus.COMPLETED]
     return 1 if failed else 0
 
 
@@ -279,8 +281,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     comparison directory, from its files; a run directory without ``metrics.json`` (its
     process was killed) gets one rebuilt from its ticks, with status ``lost``."""
     from hil.data.rebuild import rebuild_metrics
-    from hil.data.record import METRICS_FILE, TICKS_FILE
     from hil.data.report import redraw
+    from hil.data.rundir import METRICS_FILE, TICKS_FILE
     from hil.sim.compare import COMPARISON_FILE, redraw_comparison
 
     run_dir = Path(args.run_dir)

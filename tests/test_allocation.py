@@ -9,14 +9,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller.allocation import (
-    V90_RATED_SPEED_RAD_S,
-    ActuatorSpec,
-    Allocation,
-    allocation_from_config,
-    build_bench_actuation,
-)
+from controller.allocation import V90_RATED_SPEED_RAD_S, Allocation
+from hil.bench.actuation import actuator_physics, build_allocation
+from hil.config.loader import resolve
 from plant import propeller, rudder
+from plant.actuators import BENCH_RUDDER, ActuatorSpec
 from plant.propeller import PropellerParams
 from plant.rudder import RudderParams
 
@@ -71,12 +68,26 @@ def test_demands_beyond_reach_saturate_at_the_limit_with_their_sign(
     assert ALLOC.angle_setpoint(tau_r, u) == sign * ALLOC.max_angle_rad
 
 
-def test_forward_maps_are_the_plant_physics() -> None:
+def test_the_plant_physics_is_the_propeller_and_rudder_maps() -> None:
     p, r = PropellerParams(diameter_m=0.25), RudderParams(area_m2=0.1)
-    alloc = Allocation(p, r)
+    physics = ActuatorSpec(p, r)
     for speed, angle, u in [(150.0, 0.2, 1.0), (-80.0, -0.4, 0.5), (0.0, 0.0, 0.0)]:
-        assert alloc.forces(speed, angle, u) == (
+        assert physics.forces(speed, angle, u) == (
             propeller.thrust_n(speed, p), rudder.yaw_moment_nm(angle, u, r))
+
+
+@FAST
+@given(fraction_u=st.floats(-1.0, 1.0), fraction_r=st.floats(-1.0, 1.0), u=st.floats(0.3, 5.0))
+def test_the_plant_physics_undoes_the_allocation_in_reach(
+        fraction_u: float, fraction_r: float, u: float) -> None:
+    physics = ActuatorSpec(PropellerParams(diameter_m=0.25), RudderParams(area_m2=0.1))
+    alloc = Allocation(physics.propeller, physics.rudder, 200.0, 0.5)
+    astern, ahead = alloc.thrust_range_n()
+    tau_u = fraction_u * (ahead if fraction_u >= 0 else -astern)
+    tau_r = fraction_r * alloc.moment_limit_nm(u)
+    thrust, moment = physics.forces(*alloc.setpoints(tau_u, tau_r, u), u)
+    assert thrust == pytest.approx(tau_u, rel=1e-9, abs=1e-9)
+    assert moment == pytest.approx(tau_r, rel=1e-9, abs=1e-9)
 
 
 def test_the_angle_limit_never_exceeds_the_rudder_travel_or_stall() -> None:
@@ -95,18 +106,20 @@ def test_built_from_the_config_sections_and_device_limits() -> None:
                "rudder": SimpleNamespace(options={"url": "emu://sm150",
                                                   "limits": {"angle_rad": 0.3}})}
     config = SimpleNamespace(sections={"actuators": spec}, devices=devices)
-    alloc = build_bench_actuation(config)
+    alloc = build_allocation(config)
     assert alloc.max_speed_rad_s == 250.0 and alloc.max_angle_rad == 0.3
-    assert alloc.rudder == spec.rudder
-    # a section given as plain mappings, and no limits: the defaults
-    plain = allocation_from_config({"propeller": {"diameter_m": 0.3}}, {})
-    assert plain.propeller == PropellerParams(diameter_m=0.3)
-    assert plain.max_speed_rad_s == V90_RATED_SPEED_RAD_S
-    assert plain.max_angle_rad == RudderParams().effective_limit_rad
+    assert alloc.rudder == spec.rudder and actuator_physics(config) is spec
+    # a section given in the file, and no limits: the defaults
+    plain = resolve({"actuators": {"propeller": {"diameter_m": 0.3}}})
+    assert actuator_physics(plain).propeller == PropellerParams(diameter_m=0.3)
+    assert build_allocation(plain).propeller == PropellerParams(diameter_m=0.3)
+    assert build_allocation(plain).max_speed_rad_s == V90_RATED_SPEED_RAD_S
+    assert build_allocation(plain).max_angle_rad == BENCH_RUDDER.effective_limit_rad
 
 
 def test_the_default_bench_rudder_reaches_the_papers_yaw_moment_limit_at_u_d() -> None:
-    alloc = allocation_from_config(None, {})
+    alloc = build_allocation(resolve({}))
+    assert actuator_physics(resolve({})) == ActuatorSpec()
     assert alloc.moment_limit_nm(1.0) == pytest.approx(400.0, rel=1e-9)
     assert alloc.angle_setpoint(400.0, 1.0) == pytest.approx(alloc.max_angle_rad)
     # the plant's own default rudder would give a twentieth of it
@@ -121,6 +134,6 @@ def test_the_shipped_bench_config_gives_its_device_limits_to_the_allocation() ->
     path = Path(__file__).resolve().parents[1] / "bench_configs" / "v90_sm150.yaml"
     config = load_config(path, ["devices.propeller.limits.max_speed_rad_s=200.0",
                                 "devices.rudder.limits.angle_rad=0.4"])
-    alloc = build_bench_actuation(config)
+    alloc = build_allocation(config)
     assert (alloc.max_speed_rad_s, alloc.max_angle_rad) == (200.0, 0.4)
     assert alloc.speed_setpoint(1e6) == 200.0 and alloc.angle_setpoint(-1e6, 1.0) == -0.4

@@ -16,7 +16,7 @@ from conftest import RegisterEntryPoint
 
 from hil.bench.runner import run_bench
 from hil.config.loader import resolve
-from hil.data.record import read_events, read_json
+from hil.data.rundir import read_events, read_json
 
 
 @pytest.fixture(autouse=True)

@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from drivers.emulation import EmulatorProcess
-from hil.data.record import read_events, read_json
+from hil.data.rundir import read_events, read_json
 
 pytestmark = pytest.mark.slow
 

@@ -10,11 +10,11 @@ import pytest
 from bench_fakes import LagDevice
 
 from hil.bench.exchange import BackgroundExchange, attempt
-from hil.bench.layout import tick_columns
 from hil.bench.safety import OverrunStorm, close_all, make_safe
 from hil.bench.settings import BenchSettings, check_settings, settings_of
 from hil.config.loader import resolve
 from hil.errors import ConfigError, DeviceConnectionError
+from hil.tick import SIM_ROW, bench_row
 
 
 def _device(query: str, name: str = "rudder", signal: str = "angle_rad") -> LagDevice:
@@ -138,8 +138,10 @@ def test_device_rates_must_name_a_device_and_divide_the_control_rate() -> None:
 def test_the_tick_table_adds_setpoints_actuals_lateness_and_latencies() -> None:
     from hil.sim.loop import TICK_COLUMNS
 
-    columns = tick_columns(["propeller", "rudder"])
-    assert columns[: len(TICK_COLUMNS)] == TICK_COLUMNS
+    layout = bench_row(["propeller", "rudder"])
+    columns = layout.names
+    assert columns[: len(TICK_COLUMNS)] == TICK_COLUMNS == SIM_ROW.names
+    assert layout.units["rudder_latency_us"] == "us" and layout.units["speed_rad_s"] == "rad/s"
     assert columns[len(TICK_COLUMNS):] == (
         "speed_sp_rad_s", "speed_rad_s", "angle_sp_rad", "angle_rad", "lateness_us",
         "propeller_latency_us", "rudder_latency_us")

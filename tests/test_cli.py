@@ -16,8 +16,7 @@ import pytest
 import yaml
 
 from hil.cli import main
-from hil.data.record import read_events, read_json
-from hil.data.report import read_ticks
+from hil.data.rundir import read_events, read_json, read_ticks
 from hil.sim.compare import PAPER_TABLE1
 
 pytestmark = pytest.mark.usefixtures("matplotlib_fonts_loaded")
@@ -84,7 +83,7 @@ def test_run_writes_a_complete_run_directory(short_run: Path) -> None:
     assert columns["y"][0] == -6.0 and columns["x"][0] == 8.0  # --set applied to the plant
     metrics = read_json(short_run / "metrics.json")
     assert set(REQUIRED_METRICS) <= set(metrics)
-    assert metrics["controller"] == "backstepping" and metrics["status"] == "ok"
+    assert metrics["controller"] == "backstepping" and metrics["status"] == "completed"
     assert metrics["ticks"] == 2000 and metrics["duration_s"] == pytest.approx(2.0)
     assert metrics["tau_u_max"] == pytest.approx(columns["tau_u"].max())
     resolved = yaml.safe_load((short_run / "config.yaml").read_text())

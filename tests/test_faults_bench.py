@@ -19,7 +19,7 @@ import pytest
 
 from hil.bench.faults import REFERENCE_FAULTS, RUN_FILES, Expected, RunAudit, audit_run
 from hil.cli import main
-from hil.data.record import read_events, read_json
+from hil.data.rundir import read_events, read_json
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "bench_configs" / "v90_sm150.yaml"

@@ -21,10 +21,8 @@ from hil.data.record import (
     RunRecorder,
     TickWriter,
     make_run_dir,
-    read_events,
-    read_json,
 )
-from hil.data.report import read_ticks
+from hil.data.rundir import read_events, read_json, read_ticks
 
 
 def rows_on_disk(path: Path) -> list[str]:

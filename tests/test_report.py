@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from hil.data.record import TickWriter, write_json
-from hil.data.report import FIGURES, envelope, find_limits, read_ticks, redraw
+from hil.data.report import FIGURES, envelope, find_limits, redraw
+from hil.data.rundir import read_ticks
 from hil.sim.loop import COLUMN_UNITS, TICK_COLUMNS
 
 pytestmark = pytest.mark.usefixtures("matplotlib_fonts_loaded")

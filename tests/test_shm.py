@@ -10,7 +10,8 @@ from array import array
 
 import pytest
 
-from hil.realtime.shm import Layout, RowRing, SeqlockBlock, WordBlock
+from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
+from hil.tick import Layout
 
 WIDE = Layout([f"f{i}" for i in range(256)])
 """A 2 KiB record: a plain copy of it is easily caught half-written."""

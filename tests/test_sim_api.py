@@ -60,7 +60,7 @@ def test_progress_is_called_at_most_about_100_times_and_ends_at_one() -> None:
 
 def test_result_metrics_name_the_run() -> None:
     m = simulate(SHORT).metrics
-    assert (m["controller"], m["status"], m["ticks"]) == ("proposed", "ok", 2000)
+    assert (m["controller"], m["status"], m["ticks"]) == ("proposed", "completed", 2000)
     assert m["duration_s"] == pytest.approx(2.0)
     # the run ended before the configured window began: the MSEs are over the whole run
     assert m["mse_window_s"] == (0.0, pytest.approx(1.999))

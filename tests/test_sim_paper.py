@@ -43,7 +43,7 @@ def test_sil_paper_yaml_is_the_section_5_default_scenario() -> None:
 
 def test_every_run_completes_all_ticks(runs: dict[str, SimResult]) -> None:
     for result in runs.values():
-        assert result.status == "ok"
+        assert result.status == "completed"
         assert result.ticks == 200_000
         assert result["t"][-1] == pytest.approx(199.999)
         assert np.all(np.isfinite(result.data))

@@ -40,7 +40,7 @@ def steady_rms(result: SimResult, name: str, last_s: float) -> float:
 
 
 def assert_converged(result: SimResult, last_s: float = 20.0) -> None:
-    assert result.status == "ok"
+    assert result.status == "completed"
     lim = result.scenario.limits
     assert np.all((result["tau_u"] >= lim.tau_u_min) & (result["tau_u"] <= lim.tau_u_max))
     assert np.all(np.abs(result["tau_r"]) <= lim.tau_r_max)

@@ -20,12 +20,13 @@ import snap7
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from controller.allocation import Allocation, allocation_from_config
+from controller.allocation import Allocation
 from drivers.feetech.driver import SmsServo
 from drivers.feetech.emulator import SmsServoEmulator
 from drivers.feetech.memory import CENTRE_COUNTS, RAD_PER_COUNT
 from drivers.s7.driver import S7Drive
 from drivers.s7.emulator import V90Emulator
+from plant.actuators import ActuatorSpec
 
 MAX_SPEED = 100.0      # rad/s, deliberately below the drive's own 314 rad/s
 MAX_ACCEL = 2000.0     # rad/s^2
@@ -109,7 +110,8 @@ class Checker:
 
 @pytest.fixture(scope="module")
 def allocation() -> Allocation:
-    return allocation_from_config(None, DEVICES)
+    physics = ActuatorSpec()  # the bench's default actuators, limited like DEVICES
+    return Allocation(physics.propeller, physics.rudder, MAX_SPEED, MAX_ANGLE)
 
 
 @pytest.fixture(scope="module")

@@ -1,35 +1,48 @@
-"""The two maps between generalised inputs and actuator signals that the bench needs:
+"""The bench's two maps between generalised inputs and actuator signals, built from a
+resolved config:
 
-- allocation (controller side): thrust tau_u [N] and yaw moment tau_r [N m] -> propeller speed
-  setpoint [rad/s] and rudder angle setpoint [rad];
-- actuator physics (plant side): reported propeller speed and rudder angle, at surge speed u
-  -> the thrust and yaw moment that act on the vehicle.
+- the plant's actuator physics (:class:`plant.actuators.ActuatorSpec`, the ``actuators:``
+  section, its defaults without one): reported propeller speed and rudder angle, at surge
+  speed u -> the thrust and yaw moment that act on the vehicle;
+- the controller's allocation (:class:`controller.allocation.Allocation`), that physics'
+  inverse: thrust tau_u [N] and yaw moment tau_r [N m] -> propeller speed and rudder angle
+  setpoints, saturated to the devices' limits (``devices.propeller.limits.max_speed_rad_s``,
+  ``devices.rudder.limits.angle_rad``; without them the drive's rated speed and the rudder's
+  own travel).
 
-Both come from :class:`controller.allocation.Allocation` (``plant.propeller``'s thrust curve
-and ``plant.rudder``'s moment map, with the config's ``actuators:`` section and the devices'
-limits), so the plant applies exactly the physics the allocation inverts.
+Both get plain numbers from here, so the plant applies exactly the physics the allocation
+inverts.
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from collections.abc import Mapping
+from typing import Any
+
+from controller.allocation import V90_RATED_SPEED_RAD_S, Allocation
+from hil.bench.layout import PROPELLER, RUDDER
+from plant.actuators import ActuatorSpec
 
 
-class Actuation(Protocol):
-    """The allocation and its physical inverse, on plain floats."""
-
-    def setpoints(self, tau_u: float, tau_r: float, u: float) -> tuple[float, float]:
-        """(propeller speed [rad/s], rudder angle [rad]) that produce (tau_u, tau_r) at u."""
-        ...
-
-    def forces(self, speed_rad_s: float, angle_rad: float, u: float) -> tuple[float, float]:
-        """(thrust [N], yaw moment [N m]) from the actuators' reported state at u [m/s]."""
-        ...
+def actuator_physics(config: Any) -> ActuatorSpec:
+    """The ``actuators:`` section of a resolved config (the defaults without one)."""
+    spec = config.sections.get("actuators")
+    return spec if isinstance(spec, ActuatorSpec) else ActuatorSpec()
 
 
-def build_actuation(config: Any) -> Actuation:
-    """The actuation of a resolved config (see the module docstring)."""
-    from controller.allocation import build_bench_actuation
+def device_limit(devices: Mapping[str, Any], name: str, key: str) -> float | None:
+    """``devices.NAME.limits.KEY`` of a resolved config's devices, or None."""
+    device = devices.get(name)
+    limits = (getattr(device, "options", None) or {}).get("limits")
+    value = limits.get(key) if isinstance(limits, Mapping) else None
+    return None if value is None else float(value)
 
-    actuation: Actuation = build_bench_actuation(config)
-    return actuation
+
+def build_allocation(config: Any) -> Allocation:
+    """The allocation of a resolved config: its actuator physics, inverted within the
+    devices' limits."""
+    physics = actuator_physics(config)
+    max_speed = device_limit(config.devices, PROPELLER, "max_speed_rad_s")
+    return Allocation(physics.propeller, physics.rudder,
+                      V90_RATED_SPEED_RAD_S if max_speed is None else max_speed,
+                      device_limit(config.devices, RUDDER, "angle_rad"))

@@ -18,34 +18,30 @@ and closes the devices before the process reports ``done``.
 
 from __future__ import annotations
 
-import math
 import os
 import time
 import traceback
 from array import array
-from collections.abc import Callable
 from multiprocessing.connection import Connection
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from drivers.base import Device
 from drivers.contracts import Drive
 from drivers.emulation import EmulatorProcess
-from hil.bench.actuation import build_actuation
+from hil.bench.actuation import build_allocation
 from hil.bench.child import enter_child
 from hil.bench.exchange import Attempt, BackgroundExchange, attempt
 from hil.bench.layout import (
     DEVICE_SIGNALS,
-    FEEDBACK,
     PROPELLER,
     RUDDER,
-    STATE,
     WORDS,
     BenchJob,
     ProcState,
     Stop,
-    tick_columns,
 )
 from hil.bench.safety import OverrunStorm, close_all, make_safe
+from hil.data.rundir import RunStatus
 from hil.errors import DeviceError, DeviceFaultError, HeartbeatLostError, HilError
 from hil.realtime.clock import (
     PeriodicClock,
@@ -55,6 +51,12 @@ from hil.realtime.clock import (
     fifo_for_process,
 )
 from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
+from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, BenchRow
+
+if TYPE_CHECKING:
+    from controller.base import ControlOutput
+    from hil.bench.faults import FaultInjector
+    from plant.params import State
 
 GO_POLL_S = 0.001
 
@@ -62,7 +64,7 @@ KEEPALIVE_S = 0.02
 """Period of the zero-setpoint exchanges that keep an enabled drive's link alive until the
 first tick [s]."""
 
-COMPLETED, INTERRUPTED, FAULTED = "completed", "interrupted", "faulted"
+COMPLETED, INTERRUPTED, FAULTED = RunStatus.COMPLETED, RunStatus.INTERRUPTED, RunStatus.FAULTED
 
 
 class Outbox:
@@ -253,7 +255,7 @@ class ControlLoop:
                             lambda kind, **f: outbox.event(kind, **f), settings.reply_timeout_s)
         self.finish(cpu_s=emulator_cpu, safe=outcome)
 
-    def stop(self, status: str, reason: str, exit_code: int) -> None:
+    def stop(self, status: RunStatus, reason: str, exit_code: int) -> None:
         """Record why the loop ends; the first reason given wins."""
         if not self.reason:
             self.status, self.reason, self.exit_code = status, reason, exit_code
@@ -267,9 +269,8 @@ class ControlLoop:
         self.outbox.send(("done", self.status, self.reason, self.exit_code, stats, cpu_s,
                           safe or {}))
 
-    def settle(self, name: str, signal_name: str, outcome: Attempt, row: array[float],
-               latency_index: int) -> float:
-        """Account for one device's exchange of this tick: store its latency [us] in ``row``
+    def settle(self, name: str, signal_name: str, outcome: Attempt) -> float:
+        """Account for one device's exchange of this tick: store its latency [us] in the row
         and return the reported value. Failed exchanges are ridden through on the last
         reported value (an event each) until none has succeeded for
         ``bench.device_error_budget_s``; then, or at once on a drive fault or a lost PLC
@@ -278,7 +279,7 @@ class ControlLoop:
         if err is None:
             reply = outcome.reply
             assert reply is not None
-            row[latency_index] = (outcome.done - outcome.started) * 1e6
+            self.row.values[self.row.latency[name]] = (outcome.done - outcome.started) * 1e6
             if self.misses.get(name):
                 self.outbox.event("device_recovered", device=name, after=self.misses[name])
             self.misses[name] = 0
@@ -314,43 +315,86 @@ class ControlLoop:
                               operation_enabled=bool(reply.get("operation_enabled")),
                               fault=bool(reply.get("fault")))
 
+    # -- the ticks --------------------------------------------------------------------------
+
     def loop(self) -> None:
         """The control ticks, until a stop condition (see the module docstring)."""
+        self.prepare()
+        clock = self.clock
+        t0 = self.words.f[self.words.slot("t0")]
+        self.enable_devices(t0)  # everything else is set up: the drive's enable comes last
+        lateness = clock.start(t0)
+        try:
+            while True:
+                tick, t = clock.ticks, clock.elapsed_s
+                self.outbox.tick, self.outbox.t = tick, t
+                state = self.read_state()
+                if state is None:
+                    break
+                out = self.controller.step(t, state)
+                speed_sp, angle_sp = self.allocation.setpoints(
+                    out.tau_u, out.tau_r, self.st[self.i_surge])
+                self.settle_exchanges(*self.exchange(tick, speed_sp, angle_sp))
+                self.record(tick, t, out, speed_sp, angle_sp, lateness)
+                if self.check_stops(tick, t):
+                    break
+                lateness = clock.wait()
+                if self.check_overruns():
+                    break
+        finally:
+            if self.worker is not None:
+                self.worker.close()
+        self.words.u[self.i_overruns] = clock.overruns
+        self.words.u[self.i_missed] = clock.missed_cycles
+
+    def prepare(self) -> None:
+        """Build what the ticks use: the controller and its allocation, the clock, the
+        rudder's worker, the tick's records and their precomputed places; reset the controller
+        on the plant's first state."""
         from controller import build_controller
-        from hil.bench.faults import FaultDispatcher, FaultInjector, ProcessHooks
         from plant.paths import build_path
 
-        job, settings, outbox = self.job, self.settings, self.outbox
+        job, settings = self.job, self.settings
         scenario = job.config.scenario
-        dt = 1.0 / settings.control_rate_hz
-        path = build_path(scenario.path)
-        ctrl = build_controller(scenario.controller, scenario.plant.vehicle, path,
-                                scenario.limits, dt)
-        actuation = build_actuation(job.config)
-        words, u, f = self.words, self.words.u, self.words.f
-        i_stop, i_beat = words.slot("stop"), words.slot("controller_heartbeat")
-        i_tick, i_over = words.slot("controller_tick"), words.slot("overruns")
-        i_missed, i_plant = words.slot("missed_cycles"), words.slot("plant_state")
-        i_nonfinite = words.slot("nonfinite")
-
+        self.dt = dt = 1.0 / settings.control_rate_hz
+        self.controller = build_controller(scenario.controller, scenario.plant.vehicle,
+                                           build_path(scenario.path), scenario.limits, dt)
+        self.allocation = build_allocation(job.config)
+        words = self.words
+        self.i_stop, self.i_beat = words.slot("stop"), words.slot("controller_heartbeat")
+        self.i_tick, self.i_overruns = words.slot("controller_tick"), words.slot("overruns")
+        self.i_missed, self.i_plant = words.slot("missed_cycles"), words.slot("plant_state")
         names = list(job.config.devices)
-        propeller = self.devices.get(PROPELLER)
-        rudder = self.devices.get(RUDDER)
-        divider = {name: settings.device_divider(name) for name in names}
-        latency_col = {name: len(tick_columns(names)) - len(names) + i
-                       for i, name in enumerate(names)}
-        row = array("d", bytes(8 * job.shm.ring_width))
-        st = array("d", bytes(8 * len(STATE)))
-        fb = array("d", bytes(8 * len(FEEDBACK)))
-        base = len(tick_columns([])) - 5  # the simulation's columns come first
-        i_sp_speed, i_speed, i_sp_angle, i_angle, i_late = range(base, base + 5)
-        get_a, get_b = _column_getters()
+        self.propeller = self.devices.get(PROPELLER)
+        self.rudder = self.devices.get(RUDDER)
+        self.divider = {name: settings.device_divider(name) for name in names}
+        self.row = BenchRow(names)
+        if len(self.row.layout) != job.shm.ring_width:
+            raise ValueError(f"the ring's rows have {job.shm.ring_width} fields, the tick's "
+                             f"{len(self.row.layout)}")
+        self.st = array("d", bytes(8 * len(STATE)))
+        self.fb = array("d", bytes(8 * len(FEEDBACK)))
+        self.i_surge = STATE.index["u"]
+        self.i_speed, self.i_angle = FEEDBACK.indices((SPEED_ACTUAL, ANGLE_ACTUAL))
+        self.stats_every = max(1, int(settings.control_rate_hz))
+        self.storm = OverrunStorm(settings.overrun_storm, settings.overrun_window_s)
+        self.injector = self._fault_injector() if job.faults else None
+        self.clock = PeriodicClock(dt, spin_s=settings.realtime.spin_us * 1e-6,
+                                   on_overrun=self._on_overrun)
+        self.n_ticks = max(1, int(round(job.duration_s * settings.control_rate_hz)))
+        self.worker = (BackgroundExchange(RUDDER, self.rudder)
+                       if self.rudder is not None and self.propeller is not None
+                       and settings.parallel_exchange else None)
+        self.speed = self.angle = 0.0
+        self.last_seq, self.last_fresh, self.last_overruns = -1, 0.0, 0
+        self.state_block.read_into(self.st)
+        self.controller.reset(0.0, self.row.vehicle(self.st))
 
-        stats_every = max(1, int(settings.control_rate_hz))
-        storm = OverrunStorm(settings.overrun_storm, settings.overrun_window_s)
+    def _fault_injector(self) -> FaultInjector:
+        from hil.bench.faults import FaultDispatcher, FaultInjector, ProcessHooks
 
-        def on_overrun(message: str, tick: int, missed_total: int) -> None:
-            outbox.event("overrun_warning", message=message, missed_cycles=missed_total)
+        outbox, f = self.outbox, self.words.f
+        i_nonfinite = self.words.slot("nonfinite")
 
         def stall(seconds: float) -> None:
             time.sleep(seconds)
@@ -358,110 +402,112 @@ class ControlLoop:
         def nonfinite(value: float) -> None:
             f[i_nonfinite] = value
 
-        injector = FaultInjector(job.faults, FaultDispatcher(
-            self.devices, dt, lambda kind, tick, t, **fl: outbox.event(kind, tick, t, **fl),
-            ProcessHooks(stall=stall, nonfinite=nonfinite))) if job.faults else None
+        return FaultInjector(self.job.faults, FaultDispatcher(
+            self.devices, self.dt, lambda kind, tick, t, **fl: outbox.event(kind, tick, t, **fl),
+            ProcessHooks(stall=stall, nonfinite=nonfinite)))
 
-        clock = PeriodicClock(dt, spin_s=settings.realtime.spin_us * 1e-6, on_overrun=on_overrun)
-        heartbeat_s = settings.heartbeat_timeout_s
-        reply_timeout = settings.reply_timeout_s
-        speed_sp = angle_sp = 0.0
-        speed = angle = 0.0
-        last_seq = -1
-        last_fresh = 0.0
-        last_overruns = 0
-        duration = job.duration_s
-        n_ticks = max(1, int(round(duration * settings.control_rate_hz)))
+    def _on_overrun(self, message: str, tick: int, missed_total: int) -> None:
+        self.outbox.event("overrun_warning", message=message, missed_cycles=missed_total)
 
-        worker = (BackgroundExchange(RUDDER, rudder)
-                  if rudder is not None and propeller is not None
-                  and settings.parallel_exchange else None)
-        self.state_block.read_into(st)
-        ctrl.reset(0.0, (st[1], st[2], st[3], st[4], st[5], st[6]))
-        t0 = f[words.slot("t0")]
-        self.enable_devices(t0)  # everything else is set up: the drive's enable comes last
-        lateness = clock.start(t0)
-        try:
-            while True:
-                now = time.monotonic()
-                tick, t = clock.ticks, clock.elapsed_s
-                outbox.tick, outbox.t = tick, t
-                seq = self.state_block.read_into(st)
-                if seq != last_seq:
-                    last_seq, last_fresh = seq, now
-                elif now - last_fresh > heartbeat_s:
-                    self.stop(FAULTED, f"the plant process stopped publishing its state for "
-                              f"{now - last_fresh:.2f} s", 4)
-                    break
-                state = (st[1], st[2], st[3], st[4], st[5], st[6])
-                out = ctrl.step(t, state)
-                speed_sp, angle_sp = actuation.setpoints(out.tau_u, out.tau_r, st[4])
-                for name in names:
-                    row[latency_col[name]] = math.nan
-                rudder_due = rudder is not None and tick % divider[RUDDER] == 0
-                if rudder_due and worker is not None:
-                    worker.submit({"angle_rad": angle_sp}, reply_timeout)
-                prop_outcome = None
-                if propeller is not None and tick % divider[PROPELLER] == 0:
-                    prop_outcome = attempt(propeller, {"speed_rad_s": speed_sp}, reply_timeout)
-                rudder_outcome = None
-                if rudder is not None and rudder_due:
-                    rudder_outcome = (worker.wait() if worker is not None else
-                                      attempt(rudder, {"angle_rad": angle_sp}, reply_timeout))
-                if prop_outcome is not None:  # both exchanges are over: now errors may raise
-                    speed = self.settle(PROPELLER, "speed_rad_s", prop_outcome, row,
-                                        latency_col[PROPELLER])
-                    _check_drive(prop_outcome.reply, self.failed)
-                if rudder_outcome is not None:
-                    angle = self.settle(RUDDER, "angle_rad", rudder_outcome, row,
-                                        latency_col[RUDDER])
-                if tick % stats_every == 0:
-                    outbox.send(("stats", tick, {n: _counters(d) for n, d in self.devices.items()}))
-                fb[0], fb[1] = speed, angle
-                self.feedback.write(fb)
+    def read_state(self) -> State | None:
+        """The plant's latest vehicle state (seqlock), or None after stopping the run when
+        the plant has not published a new one for ``bench.heartbeat_timeout_s``."""
+        now = time.monotonic()
+        seq = self.state_block.read_into(self.st)
+        if seq != self.last_seq:
+            self.last_seq, self.last_fresh = seq, now
+        elif now - self.last_fresh > self.settings.heartbeat_timeout_s:
+            self.stop(FAULTED, f"the plant process stopped publishing its state for "
+                      f"{now - self.last_fresh:.2f} s", 4)
+            return None
+        state: State = self.row.vehicle(self.st)
+        return state
 
-                row[0:base] = array("d", (float(tick), t, *state, *get_a(out),
-                                          st[7], st[8], st[9], *get_b(out)))
-                row[_TAU_U], row[_TAU_R] = st[10], st[11]  # what the reported actuators produced
-                row[i_sp_speed], row[i_speed] = speed_sp, speed
-                row[i_sp_angle], row[i_angle] = angle_sp, angle
-                row[i_late] = lateness * 1e6
-                if not self.ring.push(row) and self.ring.dropped == 1:
-                    outbox.event("rows_dropped", message="the recorder fell behind; rows dropped")
-                u[i_beat] += 1
-                u[i_tick] = tick
+    def exchange(self, tick: int, speed_sp: float, angle_sp: float
+                 ) -> tuple[Attempt | None, Attempt | None]:
+        """Send the setpoints to each device due this tick, the rudder's in the worker
+        thread while the propeller's runs here; (propeller, rudder) outcomes, None when not
+        due. Nothing raises here: both exchanges are over before :meth:`settle_exchanges`."""
+        reply_timeout = self.settings.reply_timeout_s
+        rudder, worker = self.rudder, self.worker
+        self.row.clear_latencies()
+        rudder_due = rudder is not None and tick % self.divider[RUDDER] == 0
+        if rudder_due and worker is not None:
+            worker.submit({"angle_rad": angle_sp}, reply_timeout)
+        prop_outcome = None
+        if self.propeller is not None and tick % self.divider[PROPELLER] == 0:
+            prop_outcome = attempt(self.propeller, {"speed_rad_s": speed_sp}, reply_timeout)
+        rudder_outcome = None
+        if rudder is not None and rudder_due:
+            rudder_outcome = (worker.wait() if worker is not None else
+                              attempt(rudder, {"angle_rad": angle_sp}, reply_timeout))
+        return prop_outcome, rudder_outcome
 
-                if injector is not None:
-                    injector.on_tick(tick, t)
-                if self.terminated:
-                    self.stop(FAULTED, "the supervisor died (SIGTERM); the controller stopped", 4)
-                    break
-                stop = u[i_stop]
-                if stop:
-                    if stop == Stop.INTERRUPTED:
-                        self.stop(INTERRUPTED, "interrupted by the user (Ctrl-C)", 130)
-                    else:
-                        self.stop(FAULTED, "stopped by the supervisor", 4)
-                    break
-                if u[i_plant] == ProcState.FAILED:
-                    self.stop(FAULTED, "the plant process failed", 4)
-                    break
-                if tick + 1 >= n_ticks:
-                    self.stop(COMPLETED, f"completed {n_ticks} ticks", 0)
-                    break
-                lateness = clock.wait()
-                if clock.overruns != last_overruns:
-                    last_overruns = clock.overruns
-                    u[i_over], u[i_missed] = clock.overruns, clock.missed_cycles
-                    if storm.add(time.monotonic()):
-                        self.stop(FAULTED, f"overrun storm: {settings.overrun_storm} overruns "
-                                  f"within {settings.overrun_window_s:g} s at "
-                                  f"{settings.control_rate_hz:g} Hz", 4)
-                        break
-        finally:
-            if worker is not None:
-                worker.close()
-        u[i_over], u[i_missed] = clock.overruns, clock.missed_cycles
+    def settle_exchanges(self, prop_outcome: Attempt | None,
+                         rudder_outcome: Attempt | None) -> None:
+        """Take the reported speed and angle from this tick's exchanges (:meth:`settle`; a
+        drive fault raises) and publish them to the plant (seqlock)."""
+        if prop_outcome is not None:
+            self.speed = self.settle(PROPELLER, "speed_rad_s", prop_outcome)
+            _check_drive(prop_outcome.reply, self.failed)
+        if rudder_outcome is not None:
+            self.angle = self.settle(RUDDER, "angle_rad", rudder_outcome)
+        fb = self.fb
+        fb[self.i_speed], fb[self.i_angle] = self.speed, self.angle
+        self.feedback.write(fb)
+
+    def record(self, tick: int, t: float, out: ControlOutput, speed_sp: float, angle_sp: float,
+               lateness_s: float) -> None:
+        """Push the tick's row into the ring for the recorder (a full ring drops it: one
+        event), beat the heartbeat, and send the devices' counters once a second."""
+        row = self.row.write(tick, t, self.st, out, speed_sp, self.speed, angle_sp,
+                             self.angle, lateness_s * 1e6)
+        if not self.ring.push(row) and self.ring.dropped == 1:
+            self.outbox.event("rows_dropped", message="the recorder fell behind; rows dropped")
+        u = self.words.u
+        u[self.i_beat] += 1
+        u[self.i_tick] = tick
+        if tick % self.stats_every == 0:
+            self.outbox.send(("stats", tick, {n: _counters(d) for n, d in self.devices.items()}))
+
+    def check_stops(self, tick: int, t: float) -> bool:
+        """Apply the faults due this tick, then whether the run ends here: the supervisor's
+        death or stop request, a failed plant, the last planned tick (the reason recorded)."""
+        if self.injector is not None:
+            self.injector.on_tick(tick, t)
+        if self.terminated:
+            self.stop(FAULTED, "the supervisor died (SIGTERM); the controller stopped", 4)
+            return True
+        stop = self.words.u[self.i_stop]
+        if stop:
+            if stop == Stop.INTERRUPTED:
+                self.stop(INTERRUPTED, "interrupted by the user (Ctrl-C)", 130)
+            else:
+                self.stop(FAULTED, "stopped by the supervisor", 4)
+            return True
+        if self.words.u[self.i_plant] == ProcState.FAILED:
+            self.stop(FAULTED, "the plant process failed", 4)
+            return True
+        if tick + 1 >= self.n_ticks:
+            self.stop(COMPLETED, f"completed {self.n_ticks} ticks", 0)
+            return True
+        return False
+
+    def check_overruns(self) -> bool:
+        """Publish the clock's overrun counters when they moved; whether that makes an
+        overrun storm (the run then stops)."""
+        clock = self.clock
+        if clock.overruns == self.last_overruns:
+            return False
+        self.last_overruns = clock.overruns
+        u = self.words.u
+        u[self.i_overruns], u[self.i_missed] = clock.overruns, clock.missed_cycles
+        if not self.storm.add(time.monotonic()):
+            return False
+        settings = self.settings
+        self.stop(FAULTED, f"overrun storm: {settings.overrun_storm} overruns within "
+                  f"{settings.overrun_window_s:g} s at {settings.control_rate_hz:g} Hz", 4)
+        return True
 
 
 def _check_drive(reply: dict[str, float] | None, failed: set[str]) -> None:
@@ -479,21 +525,3 @@ def _counters(device: Device) -> dict[str, int]:
     s = device.stats
     return {"requests": s.requests, "errors": s.errors, "retries": s.retries,
             "timeouts": s.timeouts, "reconnects": s.reconnects}
-
-
-def _column_getters() -> tuple[Callable[[Any], tuple[float, ...]],
-                               Callable[[Any], tuple[float, ...]]]:
-    """attrgetters of the controller output in tick-column order (from :mod:`hil.sim.loop`)."""
-    from hil.sim import loop
-
-    return loop._get_a, loop._get_b  # noqa: SLF001 - the one definition of the column order
-
-
-def _index(name: str) -> int:
-    from hil.sim.loop import TICK_COLUMNS
-
-    return TICK_COLUMNS.index(name)
-
-
-_TAU_U = _index("tau_u")
-_TAU_R = _index("tau_r")

@@ -487,21 +487,17 @@ def audit_run(run_dir: str | Path, horizon_s: float = WATCH_HORIZON_S) -> RunAud
     which files are missing, and for each ``fault_injected`` event the first later event (within
     ``horizon_s`` [s]) that reveals it: ``fault_detected``, a ``device_error`` of its device,
     an overrun warning for a stalled tick, or the run's stop."""
-    import json
+    from hil.data.rundir import EVENTS_FILE, TICKS_FILE, read_events, read_metrics, read_ticks
 
     run = Path(run_dir)
     missing = [name for name in RUN_FILES if not (run / name).is_file()]
-    metrics: dict[str, Any] = {}
-    if (run / "metrics.json").is_file():
-        metrics = json.loads((run / "metrics.json").read_text(encoding="utf-8"))
-    ticks = _tick_column(run / "ticks.csv")
+    metrics = read_metrics(run)
+    ticks = ([int(tick) for tick in read_ticks(run / TICKS_FILE)["tick"]]
+             if (run / TICKS_FILE).is_file() else [])
     contiguous = ticks == list(range(len(ticks)))
     expected = int(metrics.get("ticks", ticks[-1] + 1 if ticks else 0))
     gaps = sum(max(0, b - a - 1) for a, b in zip(ticks, ticks[1:], strict=False))
-    events = []
-    if (run / "events.jsonl").is_file():
-        with open(run / "events.jsonl", encoding="utf-8") as f:
-            events = [json.loads(line) for line in f if line.strip()]
+    events = read_events(run / EVENTS_FILE) if (run / EVENTS_FILE).is_file() else []
     faults = []
     for i, event in enumerate(events):
         if event.get("kind") != "fault_injected":
@@ -523,16 +519,6 @@ def audit_run(run_dir: str | Path, horizon_s: float = WATCH_HORIZON_S) -> RunAud
     return RunAudit(metrics.get("status"), len(ticks), contiguous,
                     max(expected - len(ticks), gaps), missing, faults,
                     stops[0] if stops else None)
-
-
-def _tick_column(path: Path) -> list[int]:
-    """The ``tick`` column of a ``ticks.csv`` (empty if the file is missing)."""
-    if not path.is_file():
-        return []
-    with open(path, encoding="ascii") as f:
-        header = f.readline().strip().split(",")
-        column = header.index("tick")
-        return [int(float(line.split(",")[column])) for line in f if line.strip()]
 
 
 # -- the documented reaction of each fault ------------------------------------------------------

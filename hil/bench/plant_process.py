@@ -18,9 +18,9 @@ import traceback
 from array import array
 from multiprocessing.connection import Connection
 
-from hil.bench.actuation import build_actuation
+from hil.bench.actuation import actuator_physics
 from hil.bench.child import enter_child
-from hil.bench.layout import FEEDBACK, STATE, WORDS, BenchJob, ProcState
+from hil.bench.layout import WORDS, BenchJob, ProcState
 from hil.realtime.clock import (
     PeriodicClock,
     RealtimeRequest,
@@ -28,6 +28,7 @@ from hil.realtime.clock import (
     cpu_index,
 )
 from hil.realtime.shm import SeqlockBlock, WordBlock
+from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, pack_state
 
 GO_POLL_S = 0.001
 """Sleep between two looks at the ``go`` word while waiting for the start [s]."""
@@ -68,7 +69,7 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
     settings = job.settings
     coeffs = Coefficients(scenario.plant.vehicle)
     disturbance = build_disturbance(scenario.plant.disturbance)
-    actuation = build_actuation(job.config)
+    physics = actuator_physics(job.config)
     dt = 1.0 / settings.plant_rate_hz
     rt = settings.realtime
     notices = configure_realtime(RealtimeRequest(
@@ -78,8 +79,10 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
     state = scenario.plant.initial.state()
     out = array("d", bytes(8 * len(STATE)))
     fb = array("d", bytes(8 * len(FEEDBACK)))
-    d = disturbance(0.0, state[3], state[4], state[5])
-    out[:] = array("d", (0.0, *state, *d, 0.0, 0.0))
+    i_speed, i_angle = FEEDBACK.indices((SPEED_ACTUAL, ANGLE_ACTUAL))
+    _, _, _, u_m_s, v_m_s, r_rad_s = state
+    d = disturbance(0.0, u_m_s, v_m_s, r_rad_s)
+    pack_state(out, 0.0, state, d, 0.0, 0.0)
     state_block.write(out)
 
     u = words.u
@@ -108,13 +111,11 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
         t = clock.cycle * dt
         injected = words.f[i_nonfinite]
         if injected:
-            state = (state[0], state[1], state[2], injected, state[4], state[5])
-        d = disturbance(t, state[3], state[4], state[5])
-        out[0] = t
-        out[1:7] = array("d", state)
-        out[7:10] = array("d", d)
-        out[10] = tau_u
-        out[11] = tau_r
+            x, y, psi, _, v_m_s, r_rad_s = state
+            state = (x, y, psi, injected, v_m_s, r_rad_s)  # the surge speed u
+        _, _, _, u_m_s, v_m_s, r_rad_s = state
+        d = disturbance(t, u_m_s, v_m_s, r_rad_s)
+        pack_state(out, t, state, d, tau_u, tau_r)
         state_block.write(out)
         u[i_beat] += 1
         if not all(map(math.isfinite, state)):
@@ -122,7 +123,7 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
             reason = f"the plant state became non-finite at t = {t:.3f} s"
             break
         feedback.read_into(fb)
-        tau_u, tau_r = actuation.forces(fb[0], fb[1], state[3])
+        tau_u, tau_r = physics.forces(fb[i_speed], fb[i_angle], u_m_s)
         if u[i_stop] or terminated:
             break
         clock.wait()

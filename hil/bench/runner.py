@@ -18,11 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from hil.bench.layout import LATENESS, device_latency_column
 from hil.bench.settings import BenchSettings, check_settings, settings_of
 from hil.bench.supervisor import Outcome, Supervisor
 from hil.data.record import RunRecorder, make_run_dir
+from hil.data.rundir import RunStatus
 from hil.errors import ConfigError
+from hil.tick import LATENESS, bench_row, device_latency_column
 
 RUNS_DIR = "runs"
 
@@ -55,7 +56,7 @@ def run_bench(config: Any, args: Any = None) -> int:
         run_dir = make_run_dir(RUNS_DIR, config.name)
     from hil.config.loader import to_yaml
 
-    recorder = RunRecorder(run_dir, _columns(config))
+    recorder = RunRecorder(run_dir, bench_row(list(config.devices)).names)
     recorder.write_config(to_yaml(config))
     dashboard = _dashboard(config, args)
     supervisor = Supervisor(config, settings, duration, recorder, faults,
@@ -89,7 +90,7 @@ def run_bench(config: Any, args: Any = None) -> int:
     if not _arg(args, "no_figures", False):
         _draw_figures(run_dir)
     _report(outcome, metrics, run_dir)
-    return 0 if outcome.status == "completed" else (outcome.exit_code or 1)
+    return 0 if outcome.status == RunStatus.COMPLETED else (outcome.exit_code or 1)
 
 
 def final_snapshot(last: Mapping[str, Any], metrics: Mapping[str, Any]) -> dict[str, Any]:
@@ -109,11 +110,6 @@ def final_snapshot(last: Mapping[str, Any], metrics: Mapping[str, Any]) -> dict[
     snapshot["devices"] = devices
     return snapshot
 
-
-def _columns(config: Any) -> tuple[str, ...]:
-    from hil.bench.layout import tick_columns
-
-    return tick_columns(list(config.devices))
 
 
 def _faults(config: Any, cli_specs: list[str]) -> list[Any]:
@@ -151,9 +147,9 @@ def bench_metrics(config: Any, settings: BenchSettings, duration_s: float, outco
         "controller": config.scenario.controller.name,
         "status": outcome.status,
         "reason": outcome.reason,
-        "exit_code": 0 if outcome.status == "completed" else outcome.exit_code,
+        "exit_code": 0 if outcome.status == RunStatus.COMPLETED else outcome.exit_code,
         "ticks": ticks,
-        "duration_s": float(rows[-1, 1]) + 1.0 / rate if ticks else 0.0,
+        "duration_s": float(rows[-1, columns.index("t")]) + 1.0 / rate if ticks else 0.0,
         "planned_duration_s": duration_s,
         "wall_s": round(outcome.wall_s, 3),
         "rate_hz": rate,
@@ -220,7 +216,7 @@ def _say(sentence: str) -> None:
 
 
 def _report(outcome: Outcome, metrics: dict[str, Any], run_dir: Path) -> None:
-    if outcome.status == "completed":
+    if outcome.status == RunStatus.COMPLETED:
         sys.stdout.write(
             f"completed {metrics['ticks']} ticks at {metrics['rate_hz']:g} Hz, "
             f"{metrics['overruns']} overruns, lateness p99 {metrics['lateness_p99_us']} us; "

@@ -24,20 +24,13 @@ from typing import Any
 import numpy as np
 
 from hil.bench.controller_process import controller_main
-from hil.bench.layout import (
-    FEEDBACK,
-    STATE,
-    WORDS,
-    BenchJob,
-    ProcState,
-    ShmNames,
-    Stop,
-    tick_columns,
-)
+from hil.bench.layout import WORDS, BenchJob, ProcState, ShmNames, Stop
 from hil.bench.plant_process import plant_main
 from hil.bench.settings import BenchSettings
 from hil.data.record import RunRecorder
+from hil.data.rundir import RunStatus
 from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
+from hil.tick import FEEDBACK, LATENESS, STATE, bench_row, device_latency_column
 
 POLL_S = 0.05
 """Period of the supervisor's watch [s]: rows, events, liveness, dashboard."""
@@ -65,7 +58,7 @@ class Outcome:
     """How a run ended: ``status`` completed|interrupted|faulted, the one-sentence ``reason``,
     the exit code, and what the processes reported."""
 
-    status: str = "faulted"
+    status: str = RunStatus.FAULTED
     reason: str = ""
     exit_code: int = 1
     device_stats: dict[str, Any] = field(default_factory=dict)
@@ -97,7 +90,9 @@ class Supervisor:
         self.faults = list(faults or [])
         self.on_snapshot = on_snapshot
         self.device_names = list(config.devices)
-        self.columns = tick_columns(self.device_names)
+        self.layout = bench_row(self.device_names)
+        self.columns = self.layout.names
+        self._i_tick, self._i_t = self.layout.indices(("tick", "t"))
         self.kept_columns = tuple(c for c in self.columns if c in KEPT or c.endswith("_us"))
         """The columns kept in memory for the end-of-run metrics (all are in ticks.csv)."""
         self._keep = [self.columns.index(c) for c in self.kept_columns]
@@ -192,7 +187,7 @@ class Supervisor:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.interrupted:
-                self.fail("interrupted", f"{self.interrupt_reason} during start-up", 130)
+                self.fail(RunStatus.INTERRUPTED, f"{self.interrupt_reason} during start-up", 130)
                 return None
             if conn.poll(POLL_S):
                 try:
@@ -205,7 +200,7 @@ class Supervisor:
                     self._child_event(message)
                     continue
                 if message[0] == "error":
-                    self.fail("faulted", message[1], message[2] if len(message) > 3 else 1)
+                    self.fail(RunStatus.FAULTED, message[1], message[2] if len(message) > 3 else 1)
                     if name == "controller":
                         self._controller_done = True  # it reported, and closed its devices
                     if len(message) > 3:
@@ -214,10 +209,10 @@ class Supervisor:
             elif not process.is_alive():
                 break
         if not process.is_alive():
-            self.fail("faulted", f"the {name} process exited during start-up "
+            self.fail(RunStatus.FAULTED, f"the {name} process exited during start-up "
                       f"(exit code {process.exitcode})", 4)
         else:
-            self.fail("faulted", f"the {name} process did not get ready within "
+            self.fail(RunStatus.FAULTED, f"the {name} process did not get ready within "
                       f"{timeout_s:g} s", 4)
         return None
 
@@ -279,7 +274,7 @@ class Supervisor:
             if not procs["controller"].is_alive():
                 self._drain(conns)
                 if not self._controller_done:
-                    self.fail("faulted", f"the controller process died (exit code "
+                    self.fail(RunStatus.FAULTED, f"the controller process died (exit code "
                               f"{procs['controller'].exitcode})", 4)
                     self._fallback_safe()
                 break
@@ -295,8 +290,8 @@ class Supervisor:
             if now > give_up_at:
                 self.request_stop(Stop.FAULT, "the run did not end in time")
             if stop_deadline is not None and now > stop_deadline:
-                self.fail("faulted", self.outcome.reason or "the controller did not stop in "
-                          "time and was killed", 4)
+                self.fail(RunStatus.FAULTED, self.outcome.reason
+                          or "the controller did not stop in time and was killed", 4)
                 break
             self._snapshot("stopping" if self._stop_sent else "running")
             time.sleep(POLL_S)  # the watch's pace; children report through pipes and shm
@@ -306,7 +301,7 @@ class Supervisor:
         if self._stop_sent:
             return
         self._stop_sent = True
-        status = "interrupted" if code == Stop.INTERRUPTED else "faulted"
+        status = RunStatus.INTERRUPTED if code == Stop.INTERRUPTED else RunStatus.FAULTED
         exit_code = 130 if code == Stop.INTERRUPTED else 4
         self.fail(status, reason, exit_code)
         self.words.u[self.words.slot("stop")] = code
@@ -323,7 +318,7 @@ class Supervisor:
     def event(self, kind: str, **fields: Any) -> None:
         """An event of the supervisor, at the last tick recorded."""
         last = self._last_row
-        tick, t = (int(last[0]), last[1]) if last is not None else (0, 0.0)
+        tick, t = (int(last[self._i_tick]), last[self._i_t]) if last is not None else (0, 0.0)
         self.recorder.event(kind, tick, t, source="supervisor", **fields)
 
     def _child_event(self, message: tuple[Any, ...]) -> None:
@@ -345,7 +340,7 @@ class Supervisor:
         elif kind == "stats":
             self._device_counters = message[2]
         elif kind == "error":
-            self.fail("faulted", message[1], message[2] if len(message) > 3 else 4)
+            self.fail(RunStatus.FAULTED, message[1], message[2] if len(message) > 3 else 4)
             self.event("process_failed", process=name, reason=message[1], text=message[-1])
             if name == "controller":
                 self._controller_done = True
@@ -358,7 +353,7 @@ class Supervisor:
         elif kind == "done" and name == "controller":
             _, status, reason, exit_code, stats, cpu_s, safe = message
             self._controller_done = True
-            if self._stop_sent and status != "completed" and self.outcome.reason:
+            if self._stop_sent and status != RunStatus.COMPLETED and self.outcome.reason:
                 pass  # the supervisor's reason for the stop is the run's reason
             else:
                 self.outcome.status, self.outcome.reason = status, reason
@@ -391,14 +386,14 @@ class Supervisor:
         words = self.words
         recent = self._chunks[-20:]
         kept = self.kept_columns
-        lateness = (np.concatenate([c[:, kept.index("lateness_us")] for c in recent])
+        lateness = (np.concatenate([c[:, kept.index(LATENESS)] for c in recent])
                     if recent else np.empty(0))
         i_t = kept.index("t")
         dt = 1.0 / self.settings.control_rate_hz
         span_s = float(recent[-1][-1, i_t] - recent[0][0, i_t]) + dt if recent else 0.0
         devices = {}
         for name in self.device_names:
-            lat = np.concatenate([c[:, kept.index(f"{name}_latency_us")]
+            lat = np.concatenate([c[:, kept.index(device_latency_column(name))]
                                   for c in recent]) if recent else np.empty(0)
             lat = lat[np.isfinite(lat)]
             devices[name] = {"ok": True, "state": "ok", **self._device_counters.get(name, {}),
@@ -478,7 +473,7 @@ class Supervisor:
                 process.join(REAP_TIMEOUT_S)
             self._drain(conns)
             if name == "controller" and not self._controller_done:
-                self.fail("faulted", f"the controller process ended without reporting "
+                self.fail(RunStatus.FAULTED, f"the controller process ended without reporting "
                           f"(exit code {process.exitcode})", 4)
                 self._fallback_safe()
             process.close()

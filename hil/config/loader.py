@@ -33,7 +33,7 @@ from hil.errors import ConfigError
 
 SECTIONS: dict[str, type | tuple[str, str] | None] = {
     "bench": ("hil.bench.settings", "BenchSettings"),
-    "actuators": ("controller.allocation", "ActuatorSpec"),
+    "actuators": ("plant.actuators", "ActuatorSpec"),
 }
 """Top-level sections beyond the scenario, by name: a dataclass to build the section into,
 a lazily imported ("module", "Class"), or None to keep the mapping as it is. Another module

@@ -14,27 +14,16 @@ Only a bench run (one with device columns, :func:`has_device_columns`) has these
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-import yaml
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-TICKS_FILE = "ticks.csv"
-CONFIG_FILE = "config.yaml"
-
-SPEED_SETPOINT = "speed_sp_rad_s"
-"""Tick column: propeller shaft speed setpoint sent to the drive [rad/s]."""
-SPEED_ACTUAL = "speed_rad_s"
-"""Tick column: shaft speed the drive reported [rad/s]."""
-ANGLE_SETPOINT = "angle_sp_rad"
-"""Tick column: rudder angle setpoint sent to the servo [rad]."""
-ANGLE_ACTUAL = "angle_rad"
-"""Tick column: rudder angle the servo reported [rad]."""
+from hil.data.rundir import CONFIG_FILE, TICKS_FILE, read_config, read_ticks
+from hil.tick import ANGLE_ACTUAL, ANGLE_SETPOINT, SPEED_ACTUAL, SPEED_SETPOINT
 
 DEVICE_COLUMNS = (SPEED_SETPOINT, SPEED_ACTUAL, ANGLE_SETPOINT, ANGLE_ACTUAL)
 """The columns that make a run a bench run."""
@@ -45,24 +34,6 @@ RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 DPI = 120
 
 Ticks = Mapping[str, np.ndarray]
-
-
-def read_ticks(path: str | Path) -> dict[str, np.ndarray]:
-    """The columns of a ``ticks.csv`` as float arrays, by header name. A last row cut short
-    (the supervisor was killed mid-write: no final newline) is left out."""
-    path = Path(path)
-    text = path.read_text(encoding="utf-8")
-    if not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-    header_line, _, body = text.partition("\n")
-    header = header_line.strip().split(",")
-    if header == [""]:
-        raise ValueError(f"{path}: no header row")
-    if body.strip():
-        data = np.loadtxt(io.StringIO(body), delimiter=",", dtype=float, ndmin=2)
-    else:  # a run that ended before its first tick
-        data = np.empty((0, len(header)))
-    return {name: data[:, i] for i, name in enumerate(header)}
 
 
 def has_device_columns(columns: Sequence[str] | Mapping[str, object]) -> bool:
@@ -89,10 +60,7 @@ def read_limits(path: str | Path) -> dict[str, float]:
     ``tau_u_max``, ``tau_r_min``, ``tau_r_max`` [N, N m], ``max_speed_rad_s`` and
     ``angle_rad`` (the devices' speed and angle limits). Missing ones are left out; a missing
     or unreadable file gives none."""
-    try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
-    except (OSError, yaml.YAMLError):
-        return {}
+    data = read_config(path)
     found: dict[str, float] = {}
 
     def take(section: object, key: str) -> None:

@@ -14,9 +14,17 @@ from typing import Any
 
 import numpy as np
 
-from hil.data.record import CONFIG_FILE, EVENTS_FILE, METRICS_FILE, TICKS_FILE, read_events
+from hil.data.rundir import (
+    CONFIG_FILE,
+    EVENTS_FILE,
+    METRICS_FILE,
+    TICKS_FILE,
+    RunStatus,
+    read_events,
+    read_ticks,
+)
 
-LOST = "lost"
+LOST = RunStatus.LOST
 LOST_REASON = ("the run ended without writing its metrics (its hil process was killed); "
                "rebuilt by hil report from the ticks on disk")
 
@@ -40,7 +48,6 @@ def rebuild_metrics(run_dir: str | Path) -> dict[str, Any]:
     the safe state -- is null). Written into ``run_dir`` and returned."""
     from hil.config.loader import load_config
     from hil.data.record import write_json
-    from hil.data.report import read_ticks
 
     run_dir = Path(run_dir)
     config = load_config(run_dir / CONFIG_FILE)

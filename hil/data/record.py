@@ -9,6 +9,8 @@ A run directory (default ``runs/<YYYYmmdd-HHMMSS>-<name>/``) holds
 - ``metrics.json``: the run's summary (controller, status, MSEs, input extremes, ...),
 - ``fig*.png``: the figures drawn by :mod:`hil.data.report`.
 
+:mod:`hil.data.rundir` reads them back.
+
 The writers are generic over column names so that the bench can add its own columns. They
 buffer in memory and push to the operating system at least every ``flush_interval_s`` of wall
 time (checked every few rows); the bench's supervisor also flushes by time, every 0.1 s, so a
@@ -35,10 +37,10 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Self
 
-TICKS_FILE = "ticks.csv"
-EVENTS_FILE = "events.jsonl"
-METRICS_FILE = "metrics.json"
-CONFIG_FILE = "config.yaml"
+from hil.data.rundir import CONFIG_FILE, EVENTS_FILE, METRICS_FILE, TICKS_FILE
+from hil.data.rundir import count_rows as count_rows  # the readers, where callers used to look
+from hil.data.rundir import read_events as read_events
+from hil.data.rundir import read_json as read_json
 
 FLUSH_INTERVAL_S = 0.5
 """Longest wall time buffered ticks wait before they are handed to the OS [s]."""
@@ -320,26 +322,6 @@ def write_json(path: str | Path, data: Mapping[str, Any]) -> None:
     """Write ``data`` as indented strict JSON (NaN and inf become null)."""
     text = json.dumps(_json_ready(data), indent=2, allow_nan=False)
     Path(path).write_text(text + "\n", encoding="utf-8")
-
-
-def count_rows(path: str | Path) -> int:
-    """How many complete data rows a ``ticks.csv`` holds (a line cut short does not count)."""
-    complete = 0
-    with open(path, "rb") as f:
-        while chunk := f.read(1 << 20):
-            complete += chunk.count(b"\n")
-    return max(0, complete - 1)
-
-
-def read_json(path: str | Path) -> Any:
-    """Read a JSON file written by :func:`write_json`."""
-    return json.loads(Path(path).read_text(encoding="utf-8"))
-
-
-def read_events(path: str | Path) -> list[dict[str, Any]]:
-    """The events of an ``events.jsonl`` file, in order."""
-    with open(path, encoding="utf-8") as f:
-        return [json.loads(line) for line in f if line.strip()]
 
 
 class RunRecorder(_Closing):

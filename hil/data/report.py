@@ -28,10 +28,9 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 import numpy as np  # noqa: E402
-import yaml  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 
-from hil.data.record import CONFIG_FILE, METRICS_FILE, TICKS_FILE, read_json  # noqa: E402
+from hil.data.rundir import TICKS_FILE, read_config, read_metrics, read_ticks  # noqa: E402
 
 MAX_POINTS = 3000
 """Points per curve after envelope reduction (about two per pixel column of a figure)."""
@@ -116,27 +115,11 @@ FIGURES: dict[str, Figure] = {
 }
 
 
-def read_ticks(path: str | Path) -> dict[str, np.ndarray]:
-    """The columns of a ``ticks.csv`` by name. A last line cut short by a crash is dropped."""
-    with open(path, encoding="ascii") as f:
-        header = f.readline().strip().split(",")
-        lines = f.readlines()
-    if lines and not lines[-1].endswith("\n"):
-        lines.pop()
-    if not lines:
-        return {name: np.empty(0) for name in header}
-    table = np.loadtxt(lines, delimiter=",", ndmin=2)
-    return {name: table[:, i] for i, name in enumerate(header)}
-
-
 def load_run(run_dir: str | Path, label: str | None = None) -> RunData:
-    """Read the ticks, metrics and resolved config of ``run_dir``."""
+    """Read the ticks, metrics and resolved config of ``run_dir`` (:mod:`hil.data.rundir`)."""
     run_dir = Path(run_dir)
-    metrics_path = run_dir / METRICS_FILE
-    metrics = read_json(metrics_path) if metrics_path.exists() else {}
-    config_path = run_dir / CONFIG_FILE
-    config = (yaml.safe_load(config_path.read_text(encoding="utf-8")) or {}
-              if config_path.exists() else {})
+    metrics = read_metrics(run_dir)
+    config = read_config(run_dir)
     name = label or str(metrics.get("controller") or run_dir.name)
     return RunData(name, read_ticks(run_dir / TICKS_FILE), metrics, config)
 

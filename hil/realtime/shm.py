@@ -2,11 +2,12 @@
 
 Three kinds of ``multiprocessing.shared_memory`` blocks, each a fixed layout of 8-byte words:
 
-- :class:`SeqlockBlock`: one record of named float64 fields, one writer, any number of readers.
-  Word 0 is a sequence counter: the writer makes it odd, writes the fields, makes it even;
-  a reader copies the fields between two reads of the counter and retries when the counter
-  was odd or changed. The counter is stored through a ``memoryview`` cast to ``"Q"``, a single
-  aligned 8-byte store (``struct.pack_into`` is not, and a reader can see it torn).
+- :class:`SeqlockBlock`: one record of named float64 fields (a :class:`hil.tick.Layout`), one
+  writer, any number of readers. Word 0 is a sequence counter: the writer makes it odd,
+  writes the fields, makes it even; a reader copies the fields between two reads of the
+  counter and retries when the counter was odd or changed. The counter is stored through a
+  ``memoryview`` cast to ``"Q"``, a single aligned 8-byte store (``struct.pack_into`` is
+  not, and a reader can see it torn).
 - :class:`WordBlock`: independent 8-byte words, each with a single writer (flags, heartbeat
   counters, a start time); a lone aligned word needs no seqlock.
 - :class:`RowRing`: a single-producer single-consumer ring of fixed-width float64 rows (the
@@ -27,34 +28,10 @@ from collections.abc import Sequence
 from multiprocessing import shared_memory
 from typing import Self
 
+from hil.tick import Layout
+
 _WORD = 8
 _CACHE_LINE = 64
-
-
-class Layout:
-    """Names of the float64 fields of a record, in order."""
-
-    __slots__ = ("names", "index")
-
-    def __init__(self, names: Sequence[str]) -> None:
-        if len(set(names)) != len(names):
-            raise ValueError(f"duplicate field names in {list(names)}")
-        if not names:
-            raise ValueError("a layout needs at least one field")
-        self.names: tuple[str, ...] = tuple(names)
-        self.index: dict[str, int] = {name: i for i, name in enumerate(self.names)}
-
-    def __len__(self) -> int:
-        return len(self.names)
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Layout) and other.names == self.names
-
-    def __hash__(self) -> int:
-        return hash(self.names)
-
-    def __repr__(self) -> str:
-        return f"Layout({list(self.names)!r})"
 
 
 class _Block:

@@ -21,6 +21,7 @@ from controller.spec import CONTROLLER_NAMES
 from hil.config.loader import Config, to_data
 from hil.data.record import METRICS_FILE, read_json, write_json
 from hil.data.report import RunData, draw_figures, load_run
+from hil.data.rundir import RunStatus, run_status
 from hil.sim.run import run_to_dir, with_scenario
 
 COMPARISON_FILE = "comparison.json"
@@ -164,7 +165,8 @@ def table1(comparison: Mapping[str, Any]) -> Table:
     for name, run in comparison["controllers"].items():
         metrics = run["metrics"]
         paper = comparison.get("paper", {}).get(name, {})
-        status = "" if run.get("status", "ok") == "ok" else f" ({run.get('status')})"
+        status = run_status(run.get("status", RunStatus.COMPLETED))
+        status = "" if status == RunStatus.COMPLETED else f" ({status})"
         table.add_row(LABELS.get(name, name) + status, "ours",
                       *[_scaled(metrics.get(key), key) for key in TABLE1_METRICS])
         table.add_row("", "paper", *[_scaled(paper.get(key), key) for key in TABLE1_METRICS],

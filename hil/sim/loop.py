@@ -9,11 +9,9 @@ advanced by one RK4 step of dt with the applied inputs and disturbance held.
 from __future__ import annotations
 
 import math
-import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from operator import attrgetter
 from typing import Protocol
 
 import numpy as np
@@ -22,40 +20,21 @@ from controller import build_controller
 from controller.base import ControlOutput
 from controller.metrics import MetricValue, compute_metrics
 from hil.config.scenario import Scenario
+from hil.data.rundir import RunStatus
+from hil.tick import SIM_ROW, pack_sim_row, sim_row
 from plant.disturbances import Disturbance3, build_disturbance
 from plant.model import Coefficients, rk4_step
 from plant.params import State
 from plant.paths import build_path
 
-_OUT_A = ("w", "w_dot", "x_F", "y_F", "psi_F", "kappa", "x_e", "y_e", "psi_e", "e_psi", "psi_d",
-          "beta", "u_d", "r_d", "r_d_dot", "tau_u_cmd", "tau_r_cmd", "tau_u", "tau_r")
-_OUT_B = ("d_u_hat", "d_v_hat", "d_r_hat", "beta_c", "beta_c_dot", "r_c", "r_c_dot", "chi_u",
-          "chi_r")
+TICK_COLUMNS: tuple[str, ...] = SIM_ROW.names
+"""Ordered column names of one tick row (:data:`hil.tick.SIM_ROW`)."""
 
-TICK_COLUMNS: tuple[str, ...] = (
-    ("tick", "t", "x", "y", "psi", "u", "v", "r") + _OUT_A + ("d_u", "d_v", "d_r") + _OUT_B)
-"""Ordered column names of one tick row (see :data:`COLUMN_UNITS`)."""
+COLUMN_UNITS: dict[str, str] = SIM_ROW.units
+"""SI unit of each column of :data:`TICK_COLUMNS` (:data:`hil.tick.UNITS`)."""
 
-COLUMN_UNITS: dict[str, str] = {
-    "tick": "1", "t": "s", "x": "m", "y": "m", "psi": "rad", "u": "m/s", "v": "m/s",
-    "r": "rad/s", "w": "m", "w_dot": "m/s", "x_F": "m", "y_F": "m", "psi_F": "rad",
-    "kappa": "1/m", "x_e": "m", "y_e": "m", "psi_e": "rad", "e_psi": "rad", "psi_d": "rad",
-    "beta": "rad", "u_d": "m/s", "r_d": "rad/s", "r_d_dot": "rad/s^2", "tau_u_cmd": "N",
-    "tau_r_cmd": "N m", "tau_u": "N", "tau_r": "N m", "d_u": "m/s^2", "d_v": "m/s^2",
-    "d_r": "rad/s^2", "d_u_hat": "m/s^2", "d_v_hat": "m/s^2", "d_r_hat": "rad/s^2",
-    "beta_c": "rad", "beta_c_dot": "rad/s", "r_c": "rad/s", "r_c_dot": "rad/s^2",
-    "chi_u": "m/s", "chi_r": "rad/s",
-}
-"""SI unit of each column of :data:`TICK_COLUMNS` (psi_e = psi - psi_d, e_psi = psi - psi_F)."""
-
-_get_a = attrgetter(*_OUT_A)
-_get_b = attrgetter(*_OUT_B)
-
-
-def tick_row(tick: int, t: float, state: State, out: ControlOutput,
-             d: Disturbance3) -> tuple[float, ...]:
-    """One tick as floats in :data:`TICK_COLUMNS` order."""
-    return (float(tick), t, *state, *_get_a(out), *d, *_get_b(out))
+tick_row = sim_row
+"""One tick as floats in :data:`TICK_COLUMNS` order (:func:`hil.tick.sim_row`)."""
 
 
 class Recorder(Protocol):
@@ -70,13 +49,13 @@ class Recorder(Protocol):
 @dataclass
 class SimResult:
     """The recorded series of a run (``data[k]`` is tick k in :data:`TICK_COLUMNS` order) and
-    its metrics. ``status`` is ``"ok"`` or ``"diverged"`` (then ``data`` stops at the last
-    finite tick)."""
+    its metrics. ``status`` is ``completed`` or ``diverged`` (then ``data`` stops at the last
+    finite tick; :class:`hil.data.rundir.RunStatus`)."""
 
     scenario: Scenario
     data: np.ndarray
     metrics: dict[str, MetricValue]
-    status: str = "ok"
+    status: str = RunStatus.COMPLETED
     elapsed_s: float = 0.0
     columns: tuple[str, ...] = field(default=TICK_COLUMNS)
 
@@ -105,9 +84,9 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
     state: State = initial.state()
     controller.reset(0.0, state, initial.w0)
 
-    data = np.empty((n, len(TICK_COLUMNS)))
-    pack_into = struct.Struct(f"{len(TICK_COLUMNS)}d").pack_into  # ~3x faster than data[k] = row
-    row_bytes = 8 * len(TICK_COLUMNS)
+    data = np.empty((n, len(SIM_ROW)))
+    pack_row = pack_sim_row  # in place, ~3x faster than data[k] = row
+    row_bytes = 8 * len(SIM_ROW)
     raw = data.data.cast("B")  # the array's own bytes, C order
     every = max(1, n // 100)
     ticks = n
@@ -116,11 +95,12 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
         t = k * dt
         try:
             out = controller.step(t, state)
-            d = disturbance(t, state[3], state[4], state[5])
+            _, _, _, u, v, r = state
+            d = disturbance(t, u, v, r)
         except (ArithmeticError, ValueError):  # math domain/overflow: the state blew up
             ticks = k
             break
-        pack_into(raw, k * row_bytes, k, t, *state, *_get_a(out), *d, *_get_b(out))
+        pack_row(raw, k * row_bytes, k, t, state, out, d)
         if recorder is not None:
             recorder.record(k, t, state, out, d)
         try:
@@ -135,7 +115,7 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
             if progress is not None:
                 progress(k / n)
     elapsed = time.perf_counter() - started
-    status = "ok" if ticks == n else "diverged"
+    status = RunStatus.COMPLETED if ticks == n else RunStatus.DIVERGED
     data = data[:ticks]
     if progress is not None:
         progress(1.0)

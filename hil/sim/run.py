@@ -19,8 +19,10 @@ from controller.base import ControlOutput
 from hil.config.loader import Config, to_yaml
 from hil.config.scenario import Scenario
 from hil.data.rebuild import sim_metrics
-from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter, count_rows
-from hil.sim.loop import TICK_COLUMNS, SimResult, simulate, tick_row
+from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter
+from hil.data.rundir import RunStatus, count_rows, read_ticks
+from hil.sim.loop import SimResult, simulate
+from hil.tick import SIM_ROW, sim_row
 from plant.disturbances import Disturbance3
 from plant.params import State
 
@@ -33,8 +35,8 @@ class CsvRecorder:
 
     def record(self, tick: int, t: float, state: State, out: ControlOutput,
                d: Disturbance3) -> None:
-        """Write tick ``tick`` (time ``t`` [s]) as one row of :data:`TICK_COLUMNS`."""
-        self._write(tick_row(tick, t, state, out, d))
+        """Write tick ``tick`` (time ``t`` [s]) as one row of :data:`hil.tick.SIM_ROW`."""
+        self._write(sim_row(tick, t, state, out, d))
 
 
 def with_scenario(config: Config, scenario: Scenario) -> Config:
@@ -51,7 +53,7 @@ def run_to_dir(config: Config, run_dir: str | Path,
     ``error``) and the exception propagates.
     """
     scenario = config.scenario
-    recorder = RunRecorder(run_dir, TICK_COLUMNS, background=True)
+    recorder = RunRecorder(run_dir, SIM_ROW.names, background=True)
     recorder.write_config(to_yaml(config))
     rate_hz = scenario.controller.rate_hz
     recorder.event("start", 0, 0.0, controller=scenario.controller.name,
@@ -60,7 +62,7 @@ def run_to_dir(config: Config, run_dir: str | Path,
     try:
         result = simulate(scenario, CsvRecorder(recorder.ticks), progress)
     except BaseException as err:
-        status = "interrupted" if isinstance(err, KeyboardInterrupt) else "error"
+        status = RunStatus.INTERRUPTED if isinstance(err, KeyboardInterrupt) else RunStatus.ERROR
         _finish_cut_short(recorder, scenario, status, err)
         raise
     wall_s = time.perf_counter() - started
@@ -72,7 +74,7 @@ def run_to_dir(config: Config, run_dir: str | Path,
     return result
 
 
-def _finish_cut_short(recorder: RunRecorder, scenario: Scenario, status: str,
+def _finish_cut_short(recorder: RunRecorder, scenario: Scenario, status: RunStatus,
                       err: BaseException) -> None:
     """Close the files of a run that did not finish and say why in events and metrics."""
     with contextlib.suppress(OSError, ValueError):
@@ -81,8 +83,6 @@ def _finish_cut_short(recorder: RunRecorder, scenario: Scenario, status: str,
     t = max(ticks - 1, 0) / scenario.controller.rate_hz
     detail = {} if isinstance(err, KeyboardInterrupt) else {"error": repr(err)}
     recorder.event(status, max(ticks - 1, 0), t, **detail)
-    from hil.data.report import read_ticks  # matplotlib: imported only for a run cut short
-
     try:  # the metrics of what ran (over the part of the MSE window that did)
         metrics = sim_metrics(scenario, read_ticks(recorder.ticks.path))
     except (OSError, ValueError):

@@ -1,0 +1,235 @@
+"""The tick as named data: the name, unit and place of every float a control tick carries.
+
+As python-control's labelled systems do, the names are the truth and the index maps are built
+once (:attr:`Layout.index`, :meth:`Layout.indices`); the tick's own arithmetic then runs on
+floats at those precomputed places, and the packers below write a whole record in one call
+(no tuple or array built per tick beyond the call's arguments). Every record is a
+concatenation of the named groups defined here, in the order given:
+
+- :data:`SIM_ROW`: one row of a simulation's ``ticks.csv``: :data:`CLOCK`, :data:`VEHICLE`,
+  :data:`GUIDANCE`, :data:`INPUTS`, :data:`DISTURBANCE`, :data:`ESTIMATES`, :data:`FILTERS`;
+- :func:`bench_row`: one row of a bench's ``ticks.csv``: :data:`SIM_ROW`, then
+  :data:`BENCH_FIELDS` and each device's exchange latency;
+- :data:`STATE`: what the bench's plant process publishes (``t``, :data:`VEHICLE`,
+  :data:`DISTURBANCE`, :data:`APPLIED`);
+- :data:`FEEDBACK`: what the controller process gives back to the plant (the reported
+  propeller speed and rudder angle).
+
+Units are SI (:data:`UNITS`; ``docs/run-directory.md`` and ``docs/bench.md`` say what each
+field means).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from array import array
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from operator import attrgetter, itemgetter
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from _typeshed import WriteableBuffer as Buffer
+
+    from controller.base import ControlOutput
+
+
+class Layout:
+    """Names of the float64 fields of a record, in order, with their units and the index map
+    ``index[name] -> place`` built once."""
+
+    __slots__ = ("names", "index", "units")
+
+    def __init__(self, names: Iterable[str], units: Mapping[str, str] | None = None) -> None:
+        self.names: tuple[str, ...] = tuple(names)
+        if len(set(self.names)) != len(self.names):
+            raise ValueError(f"duplicate field names in {list(self.names)}")
+        if not self.names:
+            raise ValueError("a layout needs at least one field")
+        self.index: dict[str, int] = {name: i for i, name in enumerate(self.names)}
+        self.units: dict[str, str] = {}
+        if units is not None:
+            missing = [name for name in self.names if name not in units]
+            if missing:
+                raise ValueError(f"no unit for the fields {missing}")
+            self.units = {name: units[name] for name in self.names}
+
+    def indices(self, names: Iterable[str]) -> tuple[int, ...]:
+        """The places of ``names`` (a KeyError names an unknown field)."""
+        return tuple(self.index[name] for name in names)
+
+    def getter(self, names: Sequence[str]) -> itemgetter[Any]:
+        """``getter(record)`` -> the fields ``names`` of a record of this layout, as a tuple
+        (an :func:`operator.itemgetter` on the precomputed places)."""
+        if len(names) < 2:
+            raise ValueError("a getter takes two fields or more (index one field directly)")
+        return itemgetter(*self.indices(names))
+
+    def __add__(self, other: Layout) -> Layout:
+        """This layout's fields, then ``other``'s (units kept where both have them)."""
+        units = {**self.units, **other.units}
+        names = self.names + other.names
+        return Layout(names, units if all(n in units for n in names) else None)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Layout) and other.names == self.names
+
+    def __hash__(self) -> int:
+        return hash(self.names)
+
+    def __repr__(self) -> str:
+        return f"Layout({list(self.names)!r})"
+
+
+# -- the named groups --------------------------------------------------------------------------
+
+CLOCK = ("tick", "t")
+"""Control tick number (from 0, contiguous) and its time [s]."""
+VEHICLE = ("x", "y", "psi", "u", "v", "r")
+"""The vehicle state, in :data:`plant.params.State` order."""
+GUIDANCE = ("w", "w_dot", "x_F", "y_F", "psi_F", "kappa", "x_e", "y_e", "psi_e", "e_psi",
+            "psi_d", "beta", "u_d", "r_d", "r_d_dot")
+"""The controller's guidance and path-frame errors (:class:`controller.base.ControlOutput`)."""
+INPUTS = ("tau_u_cmd", "tau_r_cmd", "tau_u", "tau_r")
+"""The demanded and the applied thrust [N] and yaw moment [N m]."""
+APPLIED = ("tau_u", "tau_r")
+"""The inputs that act on the plant (on the bench: what the reported actuators produce)."""
+DISTURBANCE = ("d_u", "d_v", "d_r")
+"""The true lumped disturbances, in :data:`plant.disturbances.Disturbance3` order."""
+ESTIMATES = ("d_u_hat", "d_v_hat", "d_r_hat")
+"""The ESOs' estimates of :data:`DISTURBANCE`."""
+FILTERS = ("beta_c", "beta_c_dot", "r_c", "r_c_dot", "chi_u", "chi_r")
+"""The command filters' outputs and the auxiliary saturation compensators' states."""
+
+SPEED_SETPOINT = "speed_sp_rad_s"
+"""Propeller shaft speed setpoint sent to the drive [rad/s]."""
+SPEED_ACTUAL = "speed_rad_s"
+"""Shaft speed the drive reported [rad/s]."""
+ANGLE_SETPOINT = "angle_sp_rad"
+"""Rudder angle setpoint sent to the servo [rad]."""
+ANGLE_ACTUAL = "angle_rad"
+"""Rudder angle the servo reported [rad]."""
+LATENESS = "lateness_us"
+"""How late the tick woke after its deadline [us]."""
+BENCH_FIELDS = (SPEED_SETPOINT, SPEED_ACTUAL, ANGLE_SETPOINT, ANGLE_ACTUAL, LATENESS)
+"""The bench's fields of a row, after the simulation's."""
+
+UNITS: dict[str, str] = {
+    "tick": "1", "t": "s", "x": "m", "y": "m", "psi": "rad", "u": "m/s", "v": "m/s",
+    "r": "rad/s", "w": "m", "w_dot": "m/s", "x_F": "m", "y_F": "m", "psi_F": "rad",
+    "kappa": "1/m", "x_e": "m", "y_e": "m", "psi_e": "rad", "e_psi": "rad", "psi_d": "rad",
+    "beta": "rad", "u_d": "m/s", "r_d": "rad/s", "r_d_dot": "rad/s^2", "tau_u_cmd": "N",
+    "tau_r_cmd": "N m", "tau_u": "N", "tau_r": "N m", "d_u": "m/s^2", "d_v": "m/s^2",
+    "d_r": "rad/s^2", "d_u_hat": "m/s^2", "d_v_hat": "m/s^2", "d_r_hat": "rad/s^2",
+    "beta_c": "rad", "beta_c_dot": "rad/s", "r_c": "rad/s", "r_c_dot": "rad/s^2",
+    "chi_u": "m/s", "chi_r": "rad/s",
+    SPEED_SETPOINT: "rad/s", SPEED_ACTUAL: "rad/s", ANGLE_SETPOINT: "rad", ANGLE_ACTUAL: "rad",
+    LATENESS: "us",
+}
+"""SI unit of every named field (psi_e = psi - psi_d, e_psi = psi - psi_F); a device's latency
+column is in us."""
+
+
+# -- the records ----------------------------------------------------------------------------------
+
+SIM_ROW = Layout(CLOCK + VEHICLE + GUIDANCE + INPUTS + DISTURBANCE + ESTIMATES + FILTERS, UNITS)
+"""One tick of a simulation, as recorded in ``ticks.csv``."""
+
+STATE = Layout(("t",) + VEHICLE + DISTURBANCE + APPLIED, UNITS)
+"""Plant -> controller (bench): time since the start [s], the vehicle state, the disturbance
+and the thrust [N] and yaw moment [N m] the plant applied."""
+
+FEEDBACK = Layout((SPEED_ACTUAL, ANGLE_ACTUAL), UNITS)
+"""Controller -> plant (bench): the propeller speed [rad/s] and rudder angle [rad] the devices
+reported."""
+
+
+def device_latency_column(name: str) -> str:
+    """Row field of device ``name``'s exchange latency [us] (NaN on ticks it was not
+    exchanged)."""
+    return f"{name}_latency_us"
+
+
+def bench_row(device_names: Sequence[str]) -> Layout:
+    """One tick of a bench run: the simulation's fields, the setpoints and actuals, the
+    lateness and each device's exchange latency."""
+    latencies = tuple(device_latency_column(name) for name in device_names)
+    return SIM_ROW + Layout(BENCH_FIELDS + latencies,
+                            {**UNITS, **dict.fromkeys(latencies, "us")})
+
+
+# -- writing records in one call ------------------------------------------------------------
+
+_output_head = attrgetter(*GUIDANCE, *INPUTS)
+_output_tail = attrgetter(*ESTIMATES, *FILTERS)
+_pack_sim = struct.Struct(f"{len(SIM_ROW)}d").pack_into
+_pack_state = struct.Struct(f"{len(STATE)}d").pack_into
+_pack_bench = struct.Struct(f"{len(BENCH_FIELDS)}d").pack_into
+
+
+def sim_row(tick: int, t: float, state: Sequence[float], out: ControlOutput,
+            d: Sequence[float]) -> tuple[float, ...]:
+    """One tick as a tuple in :data:`SIM_ROW` order: tick ``tick`` at ``t`` [s], vehicle
+    ``state``, the controller's output ``out``, disturbance ``d`` (allocates; for recorders)."""
+    return (float(tick), t, *state, *_output_head(out), *d, *_output_tail(out))
+
+
+def pack_sim_row(buffer: Buffer, offset: int, tick: int, t: float, state: Sequence[float],
+                 out: ControlOutput, d: Sequence[float]) -> None:
+    """Write :func:`sim_row`'s values as float64 into ``buffer`` (anything writable with the
+    buffer protocol: a numpy array's bytes, an ``array('d')``) from byte ``offset``."""
+    _pack_sim(buffer, offset, tick, t, *state, *_output_head(out), *d, *_output_tail(out))
+
+
+def pack_state(buffer: Buffer, t: float, state: Sequence[float], d: Sequence[float],
+               tau_u: float, tau_r: float) -> None:
+    """Write one :data:`STATE` record into ``buffer`` (an ``array('d')`` of its length)."""
+    _pack_state(buffer, 0, t, *state, *d, tau_u, tau_r)
+
+
+class BenchRow:
+    """The bench's row of one tick (:func:`bench_row`), written in place into :attr:`values`
+    from the plant's :data:`STATE` record, the controller's output and the devices' values.
+
+    The row's ``tau_u``, ``tau_r`` are what the plant applied (the forces of the reported
+    actuators), not the controller's saturated demand."""
+
+    def __init__(self, device_names: Sequence[str]) -> None:
+        self.layout = bench_row(device_names)
+        self.values = array("d", bytes(8 * len(self.layout)))
+        """The row, overwritten every tick (the ring copies it)."""
+        self.latency = {name: self.layout.index[device_latency_column(name)]
+                        for name in device_names}
+        """Place of each device's latency [us] in :attr:`values`."""
+        self.vehicle = STATE.getter(VEHICLE)
+        """``vehicle(record)``: the vehicle state of a :data:`STATE` record, as a tuple."""
+        self.disturbance = STATE.getter(DISTURBANCE)
+        """``disturbance(record)``: its disturbance (d_u, d_v, d_r)."""
+        self._applied = STATE.getter(APPLIED)
+        self._applied_at = self.layout.indices(APPLIED)
+        self._bench_at = 8 * self.layout.index[BENCH_FIELDS[0]]
+
+    def clear_latencies(self) -> None:
+        """Mark every device as not exchanged this tick (NaN latency)."""
+        values = self.values
+        for i in self.latency.values():
+            values[i] = math.nan
+
+    def write(self, tick: int, t: float, record: Sequence[float], out: ControlOutput,
+              speed_sp: float, speed: float, angle_sp: float, angle: float,
+              lateness_us: float) -> array[float]:
+        """Fill the row from the plant's ``record`` (:data:`STATE`), the controller's ``out``,
+        the setpoints sent and the values reported (rad/s, rad), and the tick's lateness [us];
+        the latencies stay as the exchanges set them. Returns :attr:`values`."""
+        values = self.values
+        pack_sim_row(values, 0, tick, t, self.vehicle(record), out, self.disturbance(record))
+        i_u, i_r = self._applied_at
+        values[i_u], values[i_r] = self._applied(record)
+        _pack_bench(values, self._bench_at, speed_sp, speed, angle_sp, angle, lateness_us)
+        return values

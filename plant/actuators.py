@@ -1,0 +1,37 @@
+"""The vehicle's actuators as the plant feels them: the thrust and yaw moment that a propeller
+shaft speed and a rudder angle produce (:mod:`plant.propeller`, :mod:`plant.rudder`).
+
+:class:`ActuatorSpec` is also the ``actuators:`` config section; its inverse, from demanded
+forces to setpoints, is the controller's (:class:`controller.allocation.Allocation`). Pure
+computation on floats, no I/O.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from plant import propeller as prop
+from plant import rudder as rud
+from plant.propeller import PropellerParams
+from plant.rudder import RudderParams
+
+BENCH_RUDDER = RudderParams.for_moment_limit(400.0, 1.0)
+"""The bench's default rudder: plant.rudder's, with the area that gives the paper's 400 N m
+at full angle and u = 1 m/s (its u_d), so Section 5's yaw-moment limit is reachable."""
+
+
+@dataclass(frozen=True)
+class ActuatorSpec:
+    """The propeller and rudder physics that the bench's plant applies to the vehicle (and
+    that the allocation inverts)."""
+
+    propeller: PropellerParams = field(default_factory=PropellerParams, metadata={
+        "doc": "propeller geometry and coefficients (plant.propeller)"})
+    rudder: RudderParams = field(default_factory=lambda: BENCH_RUDDER, metadata={
+        "doc": "rudder geometry and coefficients (plant.rudder)"})
+
+    def forces(self, speed_rad_s: float, angle_rad: float, u: float) -> tuple[float, float]:
+        """(thrust [N], yaw moment [N m]) on the hull from the shaft speed [rad/s] and the
+        rudder angle [rad] at surge speed ``u`` [m/s]."""
+        return (prop.thrust_n(speed_rad_s, self.propeller),
+                rud.yaw_moment_nm(angle_rad, u, self.rudder))
