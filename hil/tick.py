@@ -141,6 +141,10 @@ column is in us."""
 SIM_ROW = Layout(CLOCK + VEHICLE + GUIDANCE + INPUTS + DISTURBANCE + ESTIMATES + FILTERS, UNITS)
 """One tick of a simulation, as recorded in ``ticks.csv``."""
 
+VEHICLE_STATE = Layout(VEHICLE, UNITS)
+"""The vehicle state tuple (:data:`plant.params.State`): x, y [m], psi [rad], u, v [m/s],
+r [rad/s]."""
+
 STATE = Layout(("t",) + VEHICLE + DISTURBANCE + APPLIED, UNITS)
 """Plant -> controller (bench): time since the start [s], the vehicle state, the disturbance
 and the thrust [N] and yaw moment [N m] the plant applied."""

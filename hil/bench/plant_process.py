@@ -28,7 +28,7 @@ from hil.realtime.clock import (
     cpu_index,
 )
 from hil.realtime.shm import SeqlockBlock, WordBlock
-from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, pack_state
+from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, VEHICLE_STATE, pack_state
 
 GO_POLL_S = 0.001
 """Sleep between two looks at the ``go`` word while waiting for the start [s]."""
@@ -80,8 +80,8 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
     out = array("d", bytes(8 * len(STATE)))
     fb = array("d", bytes(8 * len(FEEDBACK)))
     i_speed, i_angle = FEEDBACK.indices((SPEED_ACTUAL, ANGLE_ACTUAL))
-    _, _, _, u_m_s, v_m_s, r_rad_s = state
-    d = disturbance(0.0, u_m_s, v_m_s, r_rad_s)
+    i_u, i_v, i_r = VEHICLE_STATE.indices(("u", "v", "r"))
+    d = disturbance(0.0, state[i_u], state[i_v], state[i_r])
     pack_state(out, 0.0, state, d, 0.0, 0.0)
     state_block.write(out)
 
@@ -110,11 +110,10 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
         last_cycle = clock.cycle
         t = clock.cycle * dt
         injected = words.f[i_nonfinite]
-        if injected:
-            x, y, psi, _, v_m_s, r_rad_s = state
-            state = (x, y, psi, injected, v_m_s, r_rad_s)  # the surge speed u
-        _, _, _, u_m_s, v_m_s, r_rad_s = state
-        d = disturbance(t, u_m_s, v_m_s, r_rad_s)
+        if injected:  # fault injection: a value put into the surge speed u
+            state = tuple(injected if i == i_u else x for i, x in enumerate(state))
+        u_m_s = state[i_u]
+        d = disturbance(t, u_m_s, state[i_v], state[i_r])
         pack_state(out, t, state, d, tau_u, tau_r)
         state_block.write(out)
         u[i_beat] += 1

@@ -21,7 +21,7 @@ from controller.base import ControlOutput
 from controller.metrics import MetricValue, compute_metrics
 from hil.config.scenario import Scenario
 from hil.data.rundir import RunStatus
-from hil.tick import SIM_ROW, pack_sim_row, sim_row
+from hil.tick import SIM_ROW, VEHICLE_STATE, pack_sim_row, sim_row
 from plant.disturbances import Disturbance3, build_disturbance
 from plant.model import Coefficients, rk4_step
 from plant.params import State
@@ -88,15 +88,16 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
     pack_row = pack_sim_row  # in place, ~3x faster than data[k] = row
     row_bytes = 8 * len(SIM_ROW)
     raw = data.data.cast("B")  # the array's own bytes, C order
+    i_u, i_v, i_r = VEHICLE_STATE.indices(("u", "v", "r"))
+    step, advance = controller.step, rk4_step
     every = max(1, n // 100)
     ticks = n
     started = time.perf_counter()
     for k in range(n):
         t = k * dt
         try:
-            out = controller.step(t, state)
-            _, _, _, u, v, r = state
-            d = disturbance(t, u, v, r)
+            out = step(t, state)
+            d = disturbance(t, state[i_u], state[i_v], state[i_r])
         except (ArithmeticError, ValueError):  # math domain/overflow: the state blew up
             ticks = k
             break
@@ -104,7 +105,7 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
         if recorder is not None:
             recorder.record(k, t, state, out, d)
         try:
-            state = rk4_step(coeffs, state, out.tau_u, out.tau_r, d, dt)
+            state = advance(coeffs, state, out.tau_u, out.tau_r, d, dt)
         except (ArithmeticError, ValueError):
             ticks = k + 1
             break

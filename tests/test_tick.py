@@ -1,0 +1,154 @@
+"""The tick as named data: each record's fields land at their names' places, whoever writes
+them, and the tick's modules hold no literal place of a field."""
+
+from __future__ import annotations
+
+import ast
+import math
+from array import array
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.base import OUTPUT_FIELDS, ControlOutput
+from hil.tick import (
+    APPLIED,
+    BENCH_FIELDS,
+    CLOCK,
+    DISTURBANCE,
+    FEEDBACK,
+    SIM_ROW,
+    STATE,
+    UNITS,
+    VEHICLE,
+    VEHICLE_STATE,
+    BenchRow,
+    Layout,
+    bench_row,
+    device_latency_column,
+    pack_sim_row,
+    pack_state,
+    sim_row,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _value(name: str) -> float:
+    """A distinct float per field name, so a value in the wrong place is caught."""
+    return float(sum((i + 1) * ord(c) for i, c in enumerate(name))) + 0.25
+
+
+def _output() -> ControlOutput:
+    out = ControlOutput()
+    for name in OUTPUT_FIELDS:
+        setattr(out, name, _value(name))
+    return out
+
+
+def test_a_layout_has_unique_named_fields_with_units_and_an_index_map() -> None:
+    layout = Layout(["a", "b", "c"], {"a": "m", "b": "s", "c": "1"})
+    assert layout.index == {"a": 0, "b": 1, "c": 2} and layout.indices(["c", "a"]) == (2, 0)
+    assert layout.units == {"a": "m", "b": "s", "c": "1"} and list(layout) == ["a", "b", "c"]
+    assert layout.getter(["c", "a"])([10.0, 11.0, 12.0]) == (12.0, 10.0)
+    both = layout + Layout(["d"], {"d": "N"})
+    assert both.names == ("a", "b", "c", "d") and both.units["d"] == "N"
+    assert Layout(["a", "b", "c"]) == layout and hash(Layout(["a", "b", "c"])) == hash(layout)
+    with pytest.raises(ValueError, match="duplicate"):
+        Layout(["a", "a"])
+    with pytest.raises(ValueError, match="at least one"):
+        Layout([])
+    with pytest.raises(ValueError, match=r"no unit for the fields \['b'\]"):
+        Layout(["a", "b"], {"a": "m"})
+    with pytest.raises(KeyError):
+        layout.indices(["z"])
+
+
+def test_the_simulation_row_records_every_output_with_its_unit_in_the_documented_order() -> None:
+    assert SIM_ROW.names[:len(CLOCK) + len(VEHICLE)] == CLOCK + VEHICLE
+    assert set(OUTPUT_FIELDS) | set(DISTURBANCE) | set(CLOCK) | set(VEHICLE) == set(SIM_ROW)
+    assert len(SIM_ROW) == len(CLOCK) + len(VEHICLE) + len(OUTPUT_FIELDS) + len(DISTURBANCE)
+    assert set(SIM_ROW.units) == set(SIM_ROW.names) and set(UNITS) >= set(SIM_ROW.names)
+    assert VEHICLE_STATE.names == VEHICLE == ("x", "y", "psi", "u", "v", "r")
+    assert STATE.names == ("t", *VEHICLE, *DISTURBANCE, *APPLIED)
+
+
+def test_each_value_of_a_simulation_row_is_at_its_names_place() -> None:
+    out = _output()
+    state = tuple(_value(n) for n in VEHICLE)
+    d = tuple(_value(n) for n in DISTURBANCE)
+    row = sim_row(7, 0.5, state, out, d)
+    packed = np.zeros(2 * len(SIM_ROW))
+    pack_sim_row(packed.data.cast("B"), 8 * len(SIM_ROW), 7, 0.5, state, out, d)
+    assert tuple(packed[len(SIM_ROW):]) == row and not packed[:len(SIM_ROW)].any()
+    expected = {"tick": 7.0, "t": 0.5} | {n: _value(n) for n in SIM_ROW.names[2:]}
+    assert {name: row[i] for name, i in SIM_ROW.index.items()} == expected
+
+
+def test_each_value_of_a_state_record_is_at_its_names_place() -> None:
+    record = array("d", bytes(8 * len(STATE)))
+    pack_state(record, 1.5, tuple(_value(n) for n in VEHICLE),
+               tuple(_value(n) for n in DISTURBANCE), _value("tau_u"), _value("tau_r"))
+    assert {name: record[i] for name, i in STATE.index.items()} == (
+        {"t": 1.5} | {n: _value(n) for n in STATE.names[1:]})
+
+
+def test_the_bench_row_takes_the_applied_forces_from_the_plant_and_its_own_fields() -> None:
+    devices = ["propeller", "rudder"]
+    row = BenchRow(devices)
+    assert row.layout == bench_row(devices)
+    assert row.layout.names == SIM_ROW.names + BENCH_FIELDS + tuple(
+        device_latency_column(n) for n in devices)
+    record = array("d", [100.0 + i for i in range(len(STATE))])
+    out = _output()
+    row.clear_latencies()
+    row.values[row.latency["rudder"]] = 812.0  # what an exchange writes
+    bench = dict(zip(BENCH_FIELDS, (11.0, 12.0, 13.0, 14.0, 15.0), strict=True))
+    values = row.write(3, 0.03, record, out, *bench.values())
+    got = {name: values[i] for name, i in row.layout.index.items()}
+    state = {name: record[i] for name, i in STATE.index.items()}
+    assert {n: got[n] for n in VEHICLE + DISTURBANCE + APPLIED} == {
+        n: state[n] for n in VEHICLE + DISTURBANCE + APPLIED}  # tau_* as the plant applied
+    assert got["tau_u"] != out.tau_u and got["tau_u_cmd"] == out.tau_u_cmd
+    assert (got["tick"], got["t"]) == (3.0, 0.03)
+    assert {n: got[n] for n in BENCH_FIELDS} == bench
+    assert math.isnan(got["propeller_latency_us"]) and got["rudder_latency_us"] == 812.0
+    assert row.vehicle(record) == tuple(state[n] for n in VEHICLE)
+    assert FEEDBACK.names == ("speed_rad_s", "angle_rad")
+
+
+TICK_MODULES = ("hil/sim/loop.py", "hil/bench/plant_process.py",
+                "hil/bench/controller_process.py", "hil/bench/supervisor.py",
+                "hil/bench/runner.py")
+RECORDS = {"st", "state", "out", "fb", "row", "values", "record", "last", "rows"}
+"""Names the tick's modules give to records of hil.tick's layouts."""
+
+
+def _literal_places(path: Path) -> list[str]:
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if not isinstance(node, ast.Subscript):
+            continue
+        target = node.value
+        name = target.attr if isinstance(target, ast.Attribute) else getattr(target, "id", "")
+        parts = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
+        literal = any(isinstance(p, ast.Constant) and isinstance(p.value, int)
+                      or isinstance(p, ast.Slice) and any(
+                          isinstance(b, ast.Constant) for b in (p.lower, p.upper))
+                      for p in parts)
+        if name in RECORDS and literal:
+            found.append(f"{path.name}:{node.lineno} {ast.unparse(node)}")
+    return found
+
+
+def test_the_check_for_literal_places_sees_them(tmp_path: Path) -> None:
+    probe = tmp_path / "probe.py"
+    probe.write_text("a = st[1]\nb = self.row[0:5]\nc = rows[:, 1]\nd = st[i]\ne = msg[0]\n")
+    assert [line.split(" ", 1)[1] for line in _literal_places(probe)] == [
+        "st[1]", "self.row[0:5]", "rows[:, 1]"]
+
+
+@pytest.mark.parametrize("module", TICK_MODULES)
+def test_the_tick_modules_index_records_only_by_name(module: str) -> None:
+    assert _literal_places(ROOT / module) == []
