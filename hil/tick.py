@@ -21,7 +21,6 @@ field means).
 
 from __future__ import annotations
 
-import math
 import struct
 from array import array
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -96,10 +95,12 @@ VEHICLE = ("x", "y", "psi", "u", "v", "r")
 GUIDANCE = ("w", "w_dot", "x_F", "y_F", "psi_F", "kappa", "x_e", "y_e", "psi_e", "e_psi",
             "psi_d", "beta", "u_d", "r_d", "r_d_dot")
 """The controller's guidance and path-frame errors (:class:`controller.base.ControlOutput`)."""
-INPUTS = ("tau_u_cmd", "tau_r_cmd", "tau_u", "tau_r")
-"""The demanded and the applied thrust [N] and yaw moment [N m]."""
+DEMANDED = ("tau_u_cmd", "tau_r_cmd")
+"""The thrust [N] and yaw moment [N m] the control law demanded (before saturation)."""
 APPLIED = ("tau_u", "tau_r")
 """The inputs that act on the plant (on the bench: what the reported actuators produce)."""
+INPUTS = DEMANDED + APPLIED
+"""The demanded and the applied thrust [N] and yaw moment [N m]."""
 DISTURBANCE = ("d_u", "d_v", "d_r")
 """The true lumped disturbances, in :data:`plant.disturbances.Disturbance3` order."""
 ESTIMATES = ("d_u_hat", "d_v_hat", "d_r_hat")
@@ -174,7 +175,6 @@ _output_head = attrgetter(*GUIDANCE, *INPUTS)
 _output_tail = attrgetter(*ESTIMATES, *FILTERS)
 _pack_sim = struct.Struct(f"{len(SIM_ROW)}d").pack_into
 _pack_state = struct.Struct(f"{len(STATE)}d").pack_into
-_pack_bench = struct.Struct(f"{len(BENCH_FIELDS)}d").pack_into
 
 
 def sim_row(tick: int, t: float, state: Sequence[float], out: ControlOutput,
@@ -197,6 +197,10 @@ def pack_state(buffer: Buffer, t: float, state: Sequence[float], d: Sequence[flo
     _pack_state(buffer, 0, t, *state, *d, tau_u, tau_r)
 
 
+_output_guidance = attrgetter(*GUIDANCE, *DEMANDED)
+_pack_bench_row = struct.Struct(f"{len(SIM_ROW) + len(BENCH_FIELDS)}d").pack_into
+
+
 class BenchRow:
     """The bench's row of one tick (:func:`bench_row`), written in place into :attr:`values`
     from the plant's :data:`STATE` record, the controller's output and the devices' values.
@@ -210,30 +214,24 @@ class BenchRow:
         """The row, overwritten every tick (the ring copies it)."""
         self.latency = {name: self.layout.index[device_latency_column(name)]
                         for name in device_names}
-        """Place of each device's latency [us] in :attr:`values`."""
+        """Place of each device's latency [us] in :attr:`values` (NaN on a tick it was not
+        exchanged: its exchange's step writes it every tick)."""
         self.vehicle = STATE.getter(VEHICLE)
         """``vehicle(record)``: the vehicle state of a :data:`STATE` record, as a tuple."""
-        self.disturbance = STATE.getter(DISTURBANCE)
-        """``disturbance(record)``: its disturbance (d_u, d_v, d_r)."""
-        self._applied = STATE.getter(APPLIED)
-        self._applied_at = self.layout.indices(APPLIED)
-        self._bench_at = 8 * self.layout.index[BENCH_FIELDS[0]]
-
-    def clear_latencies(self) -> None:
-        """Mark every device as not exchanged this tick (NaN latency)."""
-        values = self.values
-        for i in self.latency.values():
-            values[i] = math.nan
+        self._applied_and_disturbance = STATE.getter(APPLIED + DISTURBANCE)
 
     def write(self, tick: int, t: float, record: Sequence[float], out: ControlOutput,
               speed_sp: float, speed: float, angle_sp: float, angle: float,
               lateness_us: float) -> array[float]:
         """Fill the row from the plant's ``record`` (:data:`STATE`), the controller's ``out``,
         the setpoints sent and the values reported (rad/s, rad), and the tick's lateness [us];
-        the latencies stay as the exchanges set them. Returns :attr:`values`."""
+        the latencies stay as the exchanges set them (:attr:`latency`). Returns
+        :attr:`values`."""
         values = self.values
-        pack_sim_row(values, 0, tick, t, self.vehicle(record), out, self.disturbance(record))
-        i_u, i_r = self._applied_at
-        values[i_u], values[i_r] = self._applied(record)
-        _pack_bench(values, self._bench_at, speed_sp, speed, angle_sp, angle, lateness_us)
+        # SIM_ROW's groups in its order (APPLIED from the plant), then BENCH_FIELDS, in one
+        # call; tests/test_tick.py checks every field's place
+        _pack_bench_row(values, 0, tick, t, *self.vehicle(record), *_output_guidance(out),
+                        *self._applied_and_disturbance(record), *_output_tail(out),
+                        speed_sp, speed, angle_sp, angle, lateness_us)
         return values
+

@@ -102,8 +102,8 @@ def test_the_bench_row_takes_the_applied_forces_from_the_plant_and_its_own_field
         device_latency_column(n) for n in devices)
     record = array("d", [100.0 + i for i in range(len(STATE))])
     out = _output()
-    row.clear_latencies()
-    row.values[row.latency["rudder"]] = 812.0  # what an exchange writes
+    row.values[row.latency["propeller"]] = math.nan  # what the exchange steps write
+    row.values[row.latency["rudder"]] = 812.0
     bench = dict(zip(BENCH_FIELDS, (11.0, 12.0, 13.0, 14.0, 15.0), strict=True))
     values = row.write(3, 0.03, record, out, *bench.values())
     got = {name: values[i] for name, i in row.layout.index.items()}

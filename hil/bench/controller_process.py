@@ -18,6 +18,7 @@ and closes the devices before the process reports ``done``.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 import traceback
@@ -271,8 +272,8 @@ class ControlLoop:
 
     def settle(self, name: str, signal_name: str, outcome: Attempt) -> float:
         """Account for one device's exchange of this tick: store its latency [us] in the row
-        and return the reported value. Failed exchanges are ridden through on the last
-        reported value (an event each) until none has succeeded for
+        (NaN when it failed) and return the reported value. Failed exchanges are ridden
+        through on the last reported value (an event each) until none has succeeded for
         ``bench.device_error_budget_s``; then, or at once on a drive fault or a lost PLC
         heartbeat, the device is marked failed and the error raised."""
         err = outcome.error
@@ -287,6 +288,7 @@ class ControlLoop:
             self._watch_state(name, reply)
             self.last_replies[name] = reply
             return reply[signal_name]
+        self.row.values[self.row.latency[name]] = math.nan
         if isinstance(err, DeviceFaultError | HeartbeatLostError) or not isinstance(
                 err, DeviceError):
             self.failed.add(name)
@@ -323,29 +325,33 @@ class ControlLoop:
         clock = self.clock
         t0 = self.words.f[self.words.slot("t0")]
         self.enable_devices(t0)  # everything else is set up: the drive's enable comes last
+        # the steps, bound once (a method looked up per tick costs as much as a field write)
+        outbox, st, i_surge = self.outbox, self.st, self.i_surge
+        read_state, control = self.read_state, self.controller.step
+        allocate, exchange, settle = self.allocation.setpoints, self.exchange, self.settle_exchanges
+        record, check_stops = self.record, self.check_stops
+        wait, check_overruns = clock.wait, self.check_overruns
         lateness = clock.start(t0)
         try:
             while True:
                 tick, t = clock.ticks, clock.elapsed_s
-                self.outbox.tick, self.outbox.t = tick, t
-                state = self.read_state()
+                outbox.tick, outbox.t = tick, t
+                state = read_state()
                 if state is None:
                     break
-                out = self.controller.step(t, state)
-                speed_sp, angle_sp = self.allocation.setpoints(
-                    out.tau_u, out.tau_r, self.st[self.i_surge])
-                self.settle_exchanges(*self.exchange(tick, speed_sp, angle_sp))
-                self.record(tick, t, out, speed_sp, angle_sp, lateness)
-                if self.check_stops(tick, t):
+                out = control(t, state)
+                speed_sp, angle_sp = allocate(out.tau_u, out.tau_r, st[i_surge])
+                settle(*exchange(tick, speed_sp, angle_sp))
+                record(tick, t, out, speed_sp, angle_sp, lateness)
+                if check_stops(tick, t):
                     break
-                lateness = clock.wait()
-                if self.check_overruns():
+                lateness = wait()
+                if check_overruns():
                     break
         finally:
             if self.worker is not None:
                 self.worker.close()
-        self.words.u[self.i_overruns] = clock.overruns
-        self.words.u[self.i_missed] = clock.missed_cycles
+        self.u[self.i_overruns], self.u[self.i_missed] = clock.overruns, clock.missed_cycles
 
     def prepare(self) -> None:
         """Build what the ticks use: the controller and its allocation, the clock, the
@@ -361,6 +367,8 @@ class ControlLoop:
                                            build_path(scenario.path), scenario.limits, dt)
         self.allocation = build_allocation(job.config)
         words = self.words
+        self.u = words.u
+        """The words as unsigned integers (bound once: the ticks write them)."""
         self.i_stop, self.i_beat = words.slot("stop"), words.slot("controller_heartbeat")
         self.i_tick, self.i_overruns = words.slot("controller_tick"), words.slot("overruns")
         self.i_missed, self.i_plant = words.slot("missed_cycles"), words.slot("plant_state")
@@ -430,7 +438,6 @@ class ControlLoop:
         due. Nothing raises here: both exchanges are over before :meth:`settle_exchanges`."""
         reply_timeout = self.settings.reply_timeout_s
         rudder, worker = self.rudder, self.worker
-        self.row.clear_latencies()
         rudder_due = rudder is not None and tick % self.divider[RUDDER] == 0
         if rudder_due and worker is not None:
             worker.submit({"angle_rad": angle_sp}, reply_timeout)
@@ -446,12 +453,17 @@ class ControlLoop:
     def settle_exchanges(self, prop_outcome: Attempt | None,
                          rudder_outcome: Attempt | None) -> None:
         """Take the reported speed and angle from this tick's exchanges (:meth:`settle`; a
-        drive fault raises) and publish them to the plant (seqlock)."""
+        drive fault raises; a device not due keeps its last value and a NaN latency) and
+        publish them to the plant (seqlock)."""
         if prop_outcome is not None:
             self.speed = self.settle(PROPELLER, "speed_rad_s", prop_outcome)
             _check_drive(prop_outcome.reply, self.failed)
+        elif self.propeller is not None:
+            self.row.values[self.row.latency[PROPELLER]] = math.nan
         if rudder_outcome is not None:
             self.angle = self.settle(RUDDER, "angle_rad", rudder_outcome)
+        elif self.rudder is not None:
+            self.row.values[self.row.latency[RUDDER]] = math.nan
         fb = self.fb
         fb[self.i_speed], fb[self.i_angle] = self.speed, self.angle
         self.feedback.write(fb)
@@ -464,7 +476,7 @@ class ControlLoop:
                              self.angle, lateness_s * 1e6)
         if not self.ring.push(row) and self.ring.dropped == 1:
             self.outbox.event("rows_dropped", message="the recorder fell behind; rows dropped")
-        u = self.words.u
+        u = self.u
         u[self.i_beat] += 1
         u[self.i_tick] = tick
         if tick % self.stats_every == 0:
@@ -478,14 +490,15 @@ class ControlLoop:
         if self.terminated:
             self.stop(FAULTED, "the supervisor died (SIGTERM); the controller stopped", 4)
             return True
-        stop = self.words.u[self.i_stop]
+        u = self.u
+        stop = u[self.i_stop]
         if stop:
             if stop == Stop.INTERRUPTED:
                 self.stop(INTERRUPTED, "interrupted by the user (Ctrl-C)", 130)
             else:
                 self.stop(FAULTED, "stopped by the supervisor", 4)
             return True
-        if self.words.u[self.i_plant] == ProcState.FAILED:
+        if u[self.i_plant] == ProcState.FAILED:
             self.stop(FAULTED, "the plant process failed", 4)
             return True
         if tick + 1 >= self.n_ticks:
@@ -500,7 +513,7 @@ class ControlLoop:
         if clock.overruns == self.last_overruns:
             return False
         self.last_overruns = clock.overruns
-        u = self.words.u
+        u = self.u
         u[self.i_overruns], u[self.i_missed] = clock.overruns, clock.missed_cycles
         if not self.storm.add(time.monotonic()):
             return False
