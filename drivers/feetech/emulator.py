@@ -13,7 +13,6 @@ Options (the ``emulator:`` mapping of a device): see :data:`OPTIONS`.
 from __future__ import annotations
 
 import contextlib
-import math
 import multiprocessing
 import os
 import select
@@ -28,7 +27,6 @@ from drivers.errors import ConfigError
 from drivers.faultkinds import FaultTable, Param
 from drivers.feetech import protocol as sms
 from drivers.feetech.memory import (
-    ACCELERATION_UNIT,
     BAUD_RATES,
     CENTRE_COUNTS,
     COUNTS_PER_TURN,
@@ -42,6 +40,7 @@ from drivers.feetech.memory import (
     writable,
 )
 from drivers.feetech.protocol import Instruction, Packet, ServoError
+from drivers.feetech.servo_model import ServoModel, ServoParams
 
 OPTIONS: Mapping[str, tuple[type, Any, str]] = {
     "id": (int, 1, "servo id 0..253"),
@@ -76,8 +75,6 @@ _N = Param(int, 1, 1_000_000, default=1)
 UNTIL_CLEAR_S = 1e9
 """``silent`` without a duration: the servo stays silent until ``clear`` [s]."""
 
-_STEP_S = 0.0005
-"""Integration step of the motion [s]."""
 _SPIN_S = 0.0003
 """The last stretch before a reply's due time is spun, not slept [s]."""
 _NOISE = b"\x00\xff\x13\xff\xff\xfe\x7f"
@@ -127,11 +124,7 @@ class SmsServoEmulator:
                                   opt[key])
         self._order: sms.ByteOrder = opt["byte_order"]
         self._min_delay_s = opt["min_return_delay_us"] * 1e-6
-        self._slew = opt["slew_rate_rad_s"] / RAD_PER_COUNT
-        self._accel = opt["acceleration_rad_s2"] / RAD_PER_COUNT
-        self._hinge_enabled = bool(opt["hinge_moment"])
         self._stall_nm = opt["stall_torque_nm"]
-        self._viscous = opt["viscous_nm_s"]
         self._voltage_v = opt["voltage_v"]
         self._temperature_c = opt["temperature_c"]
         self._echo = bool(opt["echo"])
@@ -149,13 +142,12 @@ class SmsServoEmulator:
         self._eeprom = bytes(mem[:EEPROM_END])  # what survives a restart
         self._factory = bytes(mem[:EEPROM_END])
 
-        self._pos = min(COUNTS_PER_TURN - 1.0,
-                        max(0.0, CENTRE_COUNTS + opt["initial_position_rad"] / RAD_PER_COUNT))
-        self._vel = 0.0
-        self._set("goal_position", round(self._pos))
-        self._hinge_nm = 0.0
+        self._model = ServoModel(
+            ServoParams(opt["slew_rate_rad_s"], opt["acceleration_rad_s2"],
+                        opt["stall_torque_nm"], opt["viscous_nm_s"], bool(opt["hinge_moment"])),
+            CENTRE_COUNTS + opt["initial_position_rad"] / RAD_PER_COUNT, time.monotonic())
+        self._set("goal_position", round(self._model.pos))
         self._pending: tuple[int, bytes] | None = None  # REG WRITE waiting for ACTION
-        self._t = time.monotonic()
         self._wire_free = 0.0
         self._lock = threading.RLock()
         self._faults: dict[str, Any] = {}
@@ -239,7 +231,7 @@ class SmsServoEmulator:
         """Shaft angle from the encoder centre (count 2048) [rad], now."""
         with self._lock:
             self._advance(time.monotonic())
-            return (self._pos - CENTRE_COUNTS) * RAD_PER_COUNT
+            return (self._model.pos - CENTRE_COUNTS) * RAD_PER_COUNT
 
     @property
     def goal_rad(self) -> float:
@@ -251,7 +243,7 @@ class SmsServoEmulator:
     def speed_rad_s(self) -> float:
         with self._lock:
             self._advance(time.monotonic())
-            return self._vel * RAD_PER_COUNT
+            return self._model.vel * RAD_PER_COUNT
 
     @property
     def torque_enabled(self) -> bool:
@@ -273,7 +265,7 @@ class SmsServoEmulator:
 
     def set_hinge_moment(self, torque_nm: float) -> None:
         """The hydrodynamic moment on the rudder stock [N m] (used if ``hinge_moment``)."""
-        self._hinge_nm = float(torque_nm)
+        self._model.hinge_nm = float(torque_nm)
 
     FAULTS: ClassVar[FaultTable] = FaultTable("sm150")
     """The bus and servo faults this emulator applies (``inject``), read by
@@ -464,10 +456,10 @@ class SmsServoEmulator:
             self._mem[EEPROM_END:] = fresh[EEPROM_END:]
             if ins == Instruction.RESTART:
                 self._mem[:EEPROM_END] = self._eeprom
-            self._set("goal_position", round(self._pos))
-            self._vel = 0.0
+            self._set("goal_position", round(self._model.pos))
+            self._model.stop()
         elif ins == Instruction.CALIBRATE:
-            offset = CENTRE_COUNTS - round(self._pos)
+            offset = CENTRE_COUNTS - round(self._model.pos)
             self._set("position_offset", max(-2047, min(2047, offset)))
         else:
             return False
@@ -484,7 +476,7 @@ class SmsServoEmulator:
             bits |= ServoError.VOLTAGE
         if self._temperature_c > self._get("max_temperature"):
             bits |= ServoError.OVERHEAT
-        if abs(self._effort_nm()) > self._stall_nm:
+        if self._model.overloaded():
             bits |= ServoError.OVERLOAD
         return bits
 
@@ -498,7 +490,7 @@ class SmsServoEmulator:
         self._mem[reg.address:reg.address + reg.size] = reg.encode(value, self._order)
 
     def _read(self, address: int, count: int) -> bytes:
-        self._refresh_feedback(self._t)
+        self._refresh_feedback(self._model.t)
         data = bytes(self._mem[address:address + count])
         return data + bytes(count - len(data))
 
@@ -516,30 +508,26 @@ class SmsServoEmulator:
                 self._eeprom = bytes(eeprom)
             touched_goal |= _GOAL <= a < _GOAL + 2
         if self._mem[_REG["torque_enable"].address] == 0:
-            self._vel = 0.0   # torque off: the shaft is free, a new goal does not move it
+            self._model.stop()   # torque off: the shaft is free, a new goal does not move it
         elif touched_goal:
             self._set("moving", 1)
 
     def _refresh_feedback(self, t: float) -> None:
         """Write present position, speed, load, voltage, temperature and status at ``t``."""
         self._advance(t)
-        self._set("present_position", max(0, min(COUNTS_PER_TURN - 1, round(self._pos))))
-        self._set("present_speed", round(self._vel))
-        load = max(-1.0, min(1.0, self._effort_nm() / self._stall_nm))
+        model = self._model
+        self._set("present_position", max(0, min(COUNTS_PER_TURN - 1, round(model.pos))))
+        self._set("present_speed", round(model.vel))
+        load = model.load_fraction()
         self._set("present_load", round(load * LOAD_FULL_SCALE))
         self._set("present_voltage", max(0, min(255, round(self._voltage_v * 10))))
         self._set("present_temperature", max(0, min(255, round(self._temperature_c))))
         self._set("status", int(self._error_bits()))
-        self._set("moving", int(self._vel != 0.0))
-        current = self._effort_nm() / self._stall_nm * 2.0  # ~2 A at stall
+        self._set("moving", int(model.vel != 0.0))
+        current = model.effort_nm() / self._stall_nm * 2.0  # ~2 A at stall
         self._set("present_current", round(current / 0.0065))
 
     # -- motion -----------------------------------------------------------------------------
-
-    def _effort_nm(self) -> float:
-        """Torque the motor delivers [N m]: friction of the motion and, if on, the hinge."""
-        hinge = self._hinge_nm if self._hinge_enabled else 0.0
-        return self._viscous * self._vel * RAD_PER_COUNT - hinge
 
     def _target(self) -> float:
         goal = self._get("goal_position")
@@ -549,41 +537,13 @@ class SmsServoEmulator:
         return float(max(0, min(COUNTS_PER_TURN - 1, goal)))
 
     def _advance(self, t: float) -> None:
-        """Move the shaft from the last update to ``t`` [s, monotonic]."""
-        span = t - self._t
-        if span <= 0.0:
-            return
-        self._t = t
-        if not self._mem[_REG["torque_enable"].address]:
-            self._vel = 0.0
-            return
-        goal = self._target()
-        deadband = self._get("cw_deadband")
-        if self._vel == 0.0 and abs(goal - self._pos) <= deadband:
-            return
-        vmax = self._slew
-        goal_speed = abs(self._get("goal_speed"))
-        if goal_speed:
-            vmax = min(vmax, float(goal_speed))
-        amax = self._accel
-        acc_reg = self._mem[_REG["acceleration"].address]
-        if acc_reg:
-            amax = min(amax, acc_reg * ACCELERATION_UNIT)
-        steps = min(4000, max(1, math.ceil(span / _STEP_S)))
-        h = span / steps
-        pos, vel = self._pos, self._vel
-        for _ in range(steps):
-            err = goal - pos
-            if vel == 0.0 and abs(err) <= deadband:
-                break
-            wanted = math.copysign(min(vmax, math.sqrt(2.0 * amax * abs(err))), err)
-            vel += max(-amax * h, min(amax * h, wanted - vel))
-            nxt = pos + vel * h
-            if (goal - nxt) * err <= 0.0:
-                pos, vel = goal, 0.0
-                break
-            pos = nxt
-        self._pos, self._vel = pos, vel
+        """Move the shaft (the shared :class:`ServoModel`) to ``t`` [s, monotonic] with what
+        the memory table says."""
+        self._model.advance(t, self._target(),
+                            torque_on=bool(self._mem[_REG["torque_enable"].address]),
+                            deadband=self._get("cw_deadband"),
+                            goal_speed=float(self._get("goal_speed")),
+                            acceleration_register=self._mem[_REG["acceleration"].address])
 
     def _wait_until(self, deadline: float) -> bool:
         """Sleep, then spin the last stretch, until ``deadline`` [s, monotonic]; False if

@@ -1,0 +1,97 @@
+"""The physical model of a Feetech SM servo's output shaft, shared by every protocol front end
+(the SMS emulator and the SMSMB Modbus emulator): one model, several register maps. Pure
+computation: the front end passes the time and what its registers say.
+
+Motion in encoder counts (4096 a turn): the shaft follows the goal with a speed limit (the
+slew rate, or the goal speed register when smaller) and an acceleration limit (the option,
+or the acceleration register when set), decelerating to stop on the goal; within the
+deadband of the goal a shaft at rest stays put. Torque off: the shaft stops where it is. The
+effort the motor delivers is the gear train's viscous friction plus, when enabled, the hinge
+moment on the rudder stock; above the stall torque the servo reports overload.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from drivers.feetech.memory import ACCELERATION_UNIT, COUNTS_PER_TURN, RAD_PER_COUNT
+
+STEP_S = 0.0005
+"""Integration step of the motion [s]."""
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    """The servo's mechanics in SI units."""
+
+    slew_rate_rad_s: float = 4.0
+    acceleration_rad_s2: float = 60.0
+    stall_torque_nm: float = 14.7
+    viscous_nm_s: float = 0.3
+    hinge_moment: bool = False
+
+
+class ServoModel:
+    """Shaft position and speed [counts, counts/s], advanced to a time on request."""
+
+    def __init__(self, params: ServoParams, position_counts: float, t: float) -> None:
+        self.p = params
+        self.pos = min(COUNTS_PER_TURN - 1.0, max(0.0, position_counts))
+        self.vel = 0.0
+        self.t = t
+        self.hinge_nm = 0.0
+        self._slew = params.slew_rate_rad_s / RAD_PER_COUNT
+        self._accel = params.acceleration_rad_s2 / RAD_PER_COUNT
+
+    def effort_nm(self) -> float:
+        """Torque the motor delivers [N m]: friction of the motion and, if on, the hinge."""
+        hinge = self.hinge_nm if self.p.hinge_moment else 0.0
+        return self.p.viscous_nm_s * self.vel * RAD_PER_COUNT - hinge
+
+    def load_fraction(self) -> float:
+        """The effort as a fraction of the stall torque, in [-1, 1]."""
+        return max(-1.0, min(1.0, self.effort_nm() / self.p.stall_torque_nm))
+
+    def overloaded(self) -> bool:
+        return abs(self.effort_nm()) > self.p.stall_torque_nm
+
+    def stop(self) -> None:
+        """Torque off or a restart: the shaft stands where it is."""
+        self.vel = 0.0
+
+    def advance(self, t: float, goal: float, *, torque_on: bool, deadband: float,
+                goal_speed: float = 0.0, acceleration_register: int = 0) -> None:
+        """Move the shaft from the last update to ``t`` [s, monotonic] towards ``goal``
+        [counts]; ``goal_speed`` [counts/s] and ``acceleration_register`` (units of
+        ACCELERATION_UNIT counts/s^2) lower the limits when non-zero."""
+        span = t - self.t
+        if span <= 0.0:
+            return
+        self.t = t
+        if not torque_on:
+            self.vel = 0.0
+            return
+        if self.vel == 0.0 and abs(goal - self.pos) <= deadband:
+            return
+        vmax = self._slew
+        if goal_speed:
+            vmax = min(vmax, abs(goal_speed))
+        amax = self._accel
+        if acceleration_register:
+            amax = min(amax, acceleration_register * ACCELERATION_UNIT)
+        steps = min(4000, max(1, math.ceil(span / STEP_S)))
+        h = span / steps
+        pos, vel = self.pos, self.vel
+        for _ in range(steps):
+            err = goal - pos
+            if vel == 0.0 and abs(err) <= deadband:
+                break
+            wanted = math.copysign(min(vmax, math.sqrt(2.0 * amax * abs(err))), err)
+            vel += max(-amax * h, min(amax * h, wanted - vel))
+            nxt = pos + vel * h
+            if (goal - nxt) * err <= 0.0:
+                pos, vel = goal, 0.0
+                break
+            pos = nxt
+        self.pos, self.vel = pos, vel
