@@ -38,7 +38,6 @@ import threading
 import time
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import fields
 from typing import Any, ClassVar
 
 from snap7.datatypes import S7Area
@@ -48,10 +47,11 @@ from snap7.type import SrvArea, SrvEvent
 from drivers.contracts import Emulator
 from drivers.errors import ConfigError, DeviceConnectionError
 from drivers.faultkinds import FaultTable, Param
-from drivers.s7.config import flag, integer, mapping, number, only_keys
+from drivers.s7.config import integer, mapping, number, only_keys
+from drivers.s7.drive_options import load_propeller, v90_params
 from drivers.s7.plc import PlcProgram
 from drivers.s7.tags import TagMap
-from drivers.s7.v90 import RPM, V90Drive, V90Params
+from drivers.s7.v90 import V90Drive, V90Params
 from plant.propeller import PropellerParams, load_torque_nm
 
 HOST = "127.0.0.1"
@@ -180,27 +180,8 @@ class V90Emulator:
         key = f"devices.{name}.emulator"
         opts = mapping(options, key)
         only_keys(opts, OPTIONS, key)
-        max_speed = number(opts, "max_speed_rad_s", key, 3000 * RPM, low=0, high=1e4,
-                           low_open=True)
-        params = V90Params(
-            max_speed_rad_s=max_speed,
-            reference_speed_rad_s=number(opts, "reference_speed_rad_s", key, max_speed, low=0,
-                                         high=1e4, low_open=True),
-            ramp_up_s=number(opts, "ramp_up_s", key, 1.0, low=0, high=3600),
-            ramp_down_s=number(opts, "ramp_down_s", key, 1.0, low=0, high=3600),
-            ramp_off3_s=number(opts, "ramp_off3_s", key, 0.2, low=0, high=3600),
-            speed_time_constant_s=number(opts, "speed_time_constant_s", key, 0.05, low=0,
-                                         high=10),
-            inertia_kg_m2=number(opts, "inertia_kg_m2", key, 0.01, low=0, high=100,
-                                 low_open=True),
-            max_torque_nm=number(opts, "max_torque_nm", key, 40.0, low=0, high=1e4,
-                                 low_open=True),
-        )
-        propeller = None
-        if flag(opts, "load_torque", key, False):
-            propeller = _propeller(opts.get("propeller"), f"{key}.propeller")
-        elif "propeller" in opts:
-            _propeller(opts["propeller"], f"{key}.propeller")
+        params = v90_params(opts, key)
+        propeller = load_propeller(opts, key)
         return cls(name, TagMap.from_options(opts.get("tags"), f"{key}.tags"), params,
                    port=integer(opts, "port", key, 0, low=0, high=65535),
                    host=_host(opts, key),
@@ -440,17 +421,6 @@ class V90Emulator:
                     "link_active": p.link_active, "link_lost": p.link_lost,
                     "cpu_running": p.cpu_running, "plc_heartbeat": p.heartbeat,
                     "faults": sorted(self._until)}
-
-
-def _propeller(raw: Any, key: str) -> PropellerParams:
-    opts = mapping(raw, key)
-    names = tuple(f.name for f in fields(PropellerParams))
-    only_keys(opts, names, key)
-    values = {n: number(opts, n, key, getattr(PropellerParams, n)) for n in opts}
-    try:
-        return PropellerParams(**values)
-    except ValueError as err:
-        raise ConfigError(key, str(err)) from err
 
 
 def _host(opts: Mapping[str, Any], key: str) -> str:

@@ -1,0 +1,81 @@
+"""The PROFIdrive walk every telegram-1 drive driver shares (the V90 over S7 or Modbus):
+enable, acknowledge a fault, OFF1. The driver provides ``_command(control_word, timeout)``:
+one exchange with that STW1 and its held setpoint, returning the feedback with
+``status_word`` (ZSW1) and, when it has one, ``fault_code``.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import abstractmethod
+
+from drivers.errors import DeviceFaultError, DeviceTimeoutError
+from drivers.s7 import profidrive as pd
+
+POLL_S = 0.002
+"""Pause between the exchanges of :meth:`Telegram1Control.enable` and friends [s]."""
+
+
+class Telegram1Control:
+    """Mixin: the state-machine walks on top of ``_command``."""
+
+    name: str
+    _setpoint: float
+
+    @abstractmethod
+    def _command(self, control_word: int, timeout: float | None = None) -> dict[str, float]:
+        """One exchange with STW1 ``control_word`` and the held setpoint; the feedback."""
+
+    def enable(self, timeout: float = 2.0) -> dict[str, float]:
+        """Walk the PROFIdrive state machine to "operation enabled" (OFF1 -> ON + enable
+        operation) at zero setpoint; returns the feedback. Raises DeviceFaultError if the drive
+        is in fault (call :meth:`acknowledge_fault`), DeviceTimeoutError after ``timeout`` [s]."""
+        deadline = time.monotonic() + timeout
+        self._setpoint = 0.0
+        fb = self._command(pd.STW1_READY)
+        while True:
+            zsw1 = int(fb["status_word"])
+            if zsw1 & pd.ZSW1_FAULT:
+                raise DeviceFaultError(
+                    f"{self.name}: the drive is in fault {fault_name(fb)}; call "
+                    "acknowledge_fault() first")
+            if zsw1 & pd.ZSW1_OPERATION_ENABLED:
+                return fb
+            if time.monotonic() > deadline:
+                raise DeviceTimeoutError(
+                    f"{self.name}: the drive did not reach 'operation enabled' within "
+                    f"{timeout:g} s (ZSW1 0x{zsw1:04X})")
+            inhibited = zsw1 & pd.ZSW1_SWITCHING_ON_INHIBITED
+            ready = zsw1 & pd.ZSW1_READY_TO_SWITCH_ON
+            word = pd.STW1_RUN if ready and not inhibited else pd.STW1_READY
+            time.sleep(POLL_S)   # pacing the polls, not synchronisation
+            fb = self._command(word)
+
+    def acknowledge_fault(self, timeout: float = 1.0) -> dict[str, float]:
+        """Acknowledge a drive fault (rising edge of STW1 bit 7, with OFF1) and wait until ZSW1
+        shows none; DeviceFaultError if it persists (its cause is still there)."""
+        deadline = time.monotonic() + timeout
+        self._setpoint = 0.0
+        fb = self._command(pd.STW1_READY)
+        try:
+            while int(fb["status_word"]) & pd.ZSW1_FAULT:
+                if time.monotonic() > deadline:
+                    raise DeviceFaultError(
+                        f"{self.name}: fault {fault_name(fb)} persists after acknowledging "
+                        f"for {timeout:g} s: its cause is still present")
+                time.sleep(POLL_S)   # pacing the polls
+                fb = self._command(pd.STW1_READY | pd.STW1_ACK)
+        finally:
+            fb = self._command(pd.STW1_READY)
+        return fb
+
+    def off1(self, timeout: float | None = None) -> dict[str, float]:
+        """Command OFF1 (the drive ramps to zero along its ramp-down, then switches off) in one
+        exchange; later exchanges keep it until :meth:`enable`."""
+        self._setpoint = 0.0
+        return self._command(pd.STW1_READY, timeout)
+
+
+def fault_name(fb: dict[str, float]) -> str:
+    code = int(fb.get("fault_code", 0))
+    return f"F{code:05d}" if code else "(no fault code)"

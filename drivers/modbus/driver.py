@@ -1,0 +1,556 @@
+"""Modbus devices on a register map: the propeller drive (V90 PTI on RTU, or the S7-1200's
+``MB_SERVER`` over TCP) and the rudder servo (Feetech SMSMB on RTU), through pymodbus.
+
+URLs::
+
+    modbus+rtu:///dev/ttyUSB0?baud=115200&unit=1[&parity=N|E|O][&stopbits=1|2]
+    modbus+rtu://socket://HOST:PORT?unit=1      # any pyserial URL after the scheme
+    modbus+tcp://HOST[:PORT]?unit=1             # port 502 by default
+
+Options (the ``devices.NAME`` mapping): ``map`` (a shipped map's name, ``v90_pti``,
+``s7_mb_server``, ``smsmb``, or a map in YAML form: :mod:`drivers.modbus.regmap`),
+``timeout_s`` (bound of one exchange, default 0.05), ``retries`` (attempts after a missing,
+corrupt or busy reply within that bound, default 1), ``turnaround_s`` (the device's response
+delay, for the wire-time check, default 0.001), and per kind:
+
+- drive: ``limits: {max_speed_rad_s, max_accel_rad_s2}``, ``reference_speed_rad_s`` (p2000,
+  which NSOLL_A's 0x4000 means; default 314.16), ``heartbeat: {timeout_s}`` (maps with a
+  ``plc_heartbeat``), ``telegram_monitoring_s`` (what p2040 is set to on the drive: the
+  driver refuses a tick slower than half of it);
+- servo: ``zero_offset_rad``, ``direction``, ``limits: {angle_rad, rate_rad_s}``,
+  ``torque_on_open`` (default true).
+
+:meth:`open` reads every block of the map before writing anything: no answer is "no device
+at unit N" (check unit, baud, parity, wiring), an illegal-address exception is a map that does
+not fit the device. One tick is one FC16 write of the command block and one FC03 read of the
+status block on the line's shared bus (:mod:`drivers.modbus.bus`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from typing import Any, ClassVar
+from urllib.parse import parse_qsl, urlsplit
+
+from drivers.base import Device
+from drivers.drive_control import Telegram1Control
+from drivers.errors import (
+    ConfigError,
+    DeviceConfigError,
+    DeviceError,
+    DeviceFaultError,
+    DeviceTimeoutError,
+    HeartbeatLostError,
+    ProtocolError,
+)
+from drivers.modbus import bus as mb
+from drivers.modbus.maps import load_map
+from drivers.modbus.regmap import Block, RegisterMap
+from drivers.s7 import profidrive as pd
+from drivers.s7.config import flag, integer, mapping, number, only_keys
+from drivers.wire import LineUse
+
+RTU_FORM = "modbus+rtu://PORT?baud=B&unit=U[&parity=N|E|O&stopbits=1|2]"
+TCP_FORM = "modbus+tcp://HOST[:PORT]?unit=U"
+COMMON_OPTIONS = ("url", "emulator", "map", "timeout_s", "retries", "turnaround_s")
+DRIVE_OPTIONS = ("limits", "reference_speed_rad_s", "heartbeat", "telegram_monitoring_s")
+SERVO_OPTIONS = ("zero_offset_rad", "direction", "limits", "torque_on_open")
+RTU_GAP_CHARS = 3.5
+"""Silence between two RTU frames [characters]."""
+CENTRE_COUNTS = 2048
+RAD_PER_COUNT = 2.0 * math.pi / 4096
+HEARTBEAT_MASK = 0x7FFF
+
+
+def parse_url(url: str, key: str) -> tuple[mb.LineSettings, int]:
+    """The line and unit of a ``modbus+rtu://`` or ``modbus+tcp://`` URL (no I/O)."""
+    scheme, _, rest = url.partition("://")
+    scheme = scheme.lower()
+    if scheme == "modbus+tcp":
+        try:
+            parts = urlsplit(url)
+            port = parts.port or 502
+        except ValueError:
+            raise ConfigError(key, TCP_FORM, url) from None
+        if not parts.hostname or parts.path not in ("", "/"):
+            raise ConfigError(key, TCP_FORM, url)
+        query = _query(parts.query, ("unit",), key, TCP_FORM, url)
+        return mb.LineSettings("tcp", parts.hostname, port), _unit(query, key, 0, 255)
+    if scheme != "modbus+rtu":
+        raise ConfigError(key, f"{RTU_FORM} or {TCP_FORM}", url)
+    port_name, _, raw_query = rest.rpartition("?") if "?" in rest else (rest, "", "")
+    if not port_name:
+        raise ConfigError(key, RTU_FORM, url)
+    query = _query(raw_query, ("baud", "unit", "parity", "stopbits"), key, RTU_FORM, url)
+    baud = query.get("baud", "19200")
+    if not baud.isdigit() or not 300 <= int(baud) <= 4_000_000:
+        raise ConfigError(f"{key}.baud", "a baud rate in 300..4000000", baud)
+    parity = query.get("parity", "N").upper()
+    if parity not in ("N", "E", "O"):
+        raise ConfigError(f"{key}.parity", "N, E or O", parity)
+    stopbits = query.get("stopbits", "1")
+    if stopbits not in ("1", "2"):
+        raise ConfigError(f"{key}.stopbits", "1 or 2", stopbits)
+    line = mb.LineSettings("rtu", port_name, 0, int(baud), parity, int(stopbits))
+    return line, _unit(query, key, 1, 247)
+
+
+def _query(raw: str, allowed: tuple[str, ...], key: str, form: str, url: str) -> dict[str, str]:
+    query = dict(parse_qsl(raw, keep_blank_values=True))
+    unknown = sorted(set(query) - set(allowed))
+    if unknown:
+        raise ConfigError(key, f"{form}; unknown option {unknown[0]!r}", url)
+    return query
+
+
+def _unit(query: Mapping[str, str], key: str, low: int, high: int) -> int:
+    raw = query.get("unit", "1")
+    if not raw.isdigit() or not low <= int(raw) <= high:
+        raise ConfigError(f"{key}.unit", f"a unit id {low}..{high}", raw)
+    return int(raw)
+
+
+class ModbusDevice(Device):
+    """What every Modbus device shares: the bus, the map, bounded and retried transactions.
+    Build one with :meth:`from_url`, which picks the class from the map's kind."""
+
+    model: ClassVar[str] = "modbus"
+
+    def __init__(self, url: str, name: str, *, line: mb.LineSettings, unit: int,
+                 regmap: RegisterMap, timeout_s: float, retries: int, turnaround_s: float
+                 ) -> None:
+        super().__init__(url, name)
+        self.line, self.unit, self.map = line, unit, regmap
+        self.timeout_s, self.retries, self.turnaround_s = timeout_s, retries, turnaround_s
+        self._bus: mb.ModbusBus | None = None
+
+    @classmethod
+    def from_url(cls, url: str, name: str, options: Mapping[str, Any] | None = None
+                 ) -> ModbusDevice:
+        """Parse the URL and options (no I/O); a ModbusDrive or ModbusServo by map kind."""
+        key = f"devices.{name}"
+        opts = mapping(options, key)
+        line, unit = parse_url(url, f"{key}.url")
+        if "map" not in opts:
+            raise ConfigError(f"{key}.map", "the device's register map: v90_pti, "
+                              "s7_mb_server, smsmb or a mapping (docs/modbus.md)")
+        regmap = load_map(opts["map"], f"{key}.map")
+        target: type[ModbusDevice] = ModbusDrive if regmap.kind == "drive" else ModbusServo
+        only_keys(opts, (*COMMON_OPTIONS, *target.OPTIONS), key)
+        common = {
+            "line": line, "unit": unit, "regmap": regmap,
+            "timeout_s": number(opts, "timeout_s", key, 0.05, low=0, high=60, low_open=True),
+            "retries": integer(opts, "retries", key, 1, low=0, high=10),
+            "turnaround_s": number(opts, "turnaround_s", key, 0.001, low=0, high=1),
+        }
+        return target.build(url, name, opts, key, common)
+
+    OPTIONS: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def build(cls, url: str, name: str, opts: Mapping[str, Any], key: str,
+              common: dict[str, Any]) -> ModbusDevice:
+        """The subclass's own options on top of the ``common`` ones."""
+        raise NotImplementedError
+
+    # -- what the line carries --------------------------------------------------------------
+
+    def line_use(self) -> LineUse | None:
+        """This device's frames per tick on its serial line (None over TCP)."""
+        if self.line.transport != "rtu":
+            return None
+        cmd, sts = self.map.command.count, self.map.status.count
+        frames = (9 + 2 * cmd, 8, 8, 5 + 2 * sts)   # FC16 request/reply, FC03 request/reply
+        return LineUse(self.line.address, self.name, self.line.baud, self.line.bits_per_char,
+                       frames, requests=2, gap_chars=RTU_GAP_CHARS,
+                       turnaround_s=self.turnaround_s)
+
+    # -- Device hooks -------------------------------------------------------------------------
+
+    def _open(self) -> None:
+        bus = mb.acquire(self.line, self.name)
+        self._bus = bus
+        bus.connect(self.timeout_s * 4)
+        self._verify()
+
+    def _close(self) -> None:
+        bus, self._bus = self._bus, None
+        if bus is not None:
+            mb.release(bus)
+
+    def _verify(self) -> None:
+        """Read every block and readable extra field before anything is written."""
+        blocks = [self.map.command, self.map.status,
+                  *(Block(f.name, (f,)) for f in self.map.extra.values())]
+        for block in blocks:
+            if not block.count:
+                continue
+            try:
+                self._read_block(block, max(self.timeout_s, 0.2))
+            except DeviceTimeoutError as err:
+                raise DeviceTimeoutError(
+                    f"{self.name} ({self.url}): no device answers at unit {self.unit} on "
+                    f"{self.line.key}: check the unit id, the baud rate and parity, the "
+                    "wiring (A/B) and termination; nothing was written") from err
+            except mb.ModbusExceptionError as err:
+                if err.code in mb.BUSY_CODES:
+                    raise
+                first = block.fields[0]
+                raise DeviceConfigError(
+                    f"{self.name} ({self.url}): unit {self.unit} refuses registers "
+                    f"{40001 + block.start}..{40000 + block.start + block.count} "
+                    f"('{first.name}' of map '{self.map.name}') with exception {err.code}: "
+                    "this map does not fit the device; nothing was written") from err
+
+    # -- transactions -------------------------------------------------------------------------
+
+    def _deadline(self, timeout: float | None) -> float:
+        return time.monotonic() + (self.timeout_s if timeout is None else timeout)
+
+    def _retrying(self, deadline: float, what: str, call: Any) -> Any:
+        """``call()`` with up to ``retries`` more attempts on a missing, corrupt or busy
+        reply before ``deadline``; each failed attempt is counted by kind."""
+        attempt = 0
+        while True:
+            try:
+                return call()
+            except (DeviceTimeoutError, ProtocolError) as err:
+                kind = getattr(err, "kind", "timeout" if isinstance(err, DeviceTimeoutError)
+                               else "protocol")
+                retriable = kind in ("timeout", "crc", "busy")
+                if (not retriable or attempt >= self.retries
+                        or time.monotonic() >= deadline):
+                    if kind not in ("timeout", "protocol"):
+                        self.stats.count_error(kind)   # Device.exchange counts the rest
+                    raise
+                self.stats.count_error(kind)
+                self.stats.retries += 1
+                attempt += 1
+
+    def _read_block(self, block: Block, timeout: float | None = None) -> dict[str, float]:
+        bus = self._require_bus()
+        deadline = self._deadline(timeout)
+        words = self._retrying(deadline, "read", lambda: bus.read(
+            self.unit, block.start, block.count, deadline))
+        return block.decode(words)
+
+    def _write_block(self, block: Block, values: Mapping[str, float], deadline: float) -> None:
+        bus = self._require_bus()
+        words = block.encode(values)
+        self._retrying(deadline, "write", lambda: bus.write(
+            self.unit, block.start, words, deadline))
+
+    def _write_field(self, name: str, value: float, timeout: float | None = None) -> None:
+        field = self.map.field(name)
+        self._write_block(Block(name, (field,)), {name: value}, self._deadline(timeout))
+
+    def _require_bus(self) -> mb.ModbusBus:
+        if self._bus is None:
+            raise DeviceError(f"{self.name} ({self.url}) is not open")
+        return self._bus
+
+    @property
+    def bus(self) -> mb.ModbusBus | None:
+        """The shared line this device is on, while open."""
+        return self._bus
+
+
+class ModbusDrive(Telegram1Control, ModbusDevice):
+    """The propeller drive over Modbus: STW1 + speed setpoint in, ZSW1 + speed out; with a PLC
+    map (``pc_heartbeat`` / ``plc_heartbeat``) the heartbeats of the S7 link as well."""
+
+    model = "v90"
+    setpoint_signals = ("speed_rad_s",)
+    feedback_signals = ("speed_rad_s", "status_word", "operation_enabled", "fault")
+    OPTIONS = DRIVE_OPTIONS
+
+    def __init__(self, url: str, name: str, *, max_speed_rad_s: float,
+                 max_accel_rad_s2: float | None, heartbeat_timeout_s: float,
+                 telegram_monitoring_s: float | None, **common: Any) -> None:
+        super().__init__(url, name, **common)
+        self.max_speed_rad_s = max_speed_rad_s
+        self.max_accel_rad_s2 = max_accel_rad_s2
+        self.heartbeat_timeout_s = heartbeat_timeout_s
+        self.telegram_monitoring_s = telegram_monitoring_s
+        self._cmd: dict[str, float] = {f.name: 0.0 for f in self.map.command.fields}
+        self._cmd["control_word"] = float(pd.STW1_READY)
+        self._setpoint = 0.0
+        self._setpoint_t = time.monotonic()
+        self._has_pc_heartbeat = "pc_heartbeat" in self.map.command
+        self._has_plc_heartbeat = "plc_heartbeat" in self.map.status
+        self._plc_heartbeat: float | None = None
+        self._plc_heartbeat_t = 0.0
+        self._commanded = False
+
+    @classmethod
+    def build(cls, url: str, name: str, opts: Mapping[str, Any], key: str,
+              common: dict[str, Any]) -> ModbusDevice:
+        limits = mapping(opts.get("limits"), f"{key}.limits")
+        only_keys(limits, ("max_speed_rad_s", "max_accel_rad_s2"), f"{key}.limits")
+        heartbeat = mapping(opts.get("heartbeat"), f"{key}.heartbeat")
+        only_keys(heartbeat, ("timeout_s",), f"{key}.heartbeat")
+        reference = number(opts, "reference_speed_rad_s", key, 3000 * math.pi / 30, low=0,
+                           high=1e4, low_open=True)
+        common["regmap"] = common["regmap"].with_reference(reference)
+        monitoring = opts.get("telegram_monitoring_s")
+        if monitoring is not None:
+            monitoring = number(opts, "telegram_monitoring_s", key, 0.1, low=0, high=655,
+                                low_open=True)
+            if common["timeout_s"] * (common["retries"] + 1) >= monitoring:
+                raise ConfigError(f"{key}.timeout_s", "an exchange bound (times the attempts) "
+                                  f"shorter than telegram_monitoring_s ({monitoring:g} s, the "
+                                  "drive's p2040): a slow exchange would trip the drive",
+                                  common["timeout_s"])
+        accel = limits.get("max_accel_rad_s2", 1000.0)
+        return cls(url, name,
+                   max_speed_rad_s=number(limits, "max_speed_rad_s", f"{key}.limits",
+                                          3000 * math.pi / 30, low=0, high=1e4, low_open=True),
+                   max_accel_rad_s2=None if accel is None else number(
+                       limits, "max_accel_rad_s2", f"{key}.limits", 1000.0, low=0, high=1e7,
+                       low_open=True),
+                   heartbeat_timeout_s=number(heartbeat, "timeout_s", f"{key}.heartbeat", 0.5,
+                                              low=0, high=3600, low_open=True),
+                   telegram_monitoring_s=monitoring, **common)
+
+    def _command(self, control_word: int, timeout: float | None = None) -> dict[str, float]:
+        self._cmd["control_word"] = float(control_word)
+        return self.exchange({"speed_rad_s": self._setpoint}, timeout)
+
+    # -- Device hooks -------------------------------------------------------------------------
+
+    def _open(self) -> None:
+        super()._open()
+        status = self._read_block(self.map.status, max(self.timeout_s, 0.2))
+        if self._has_plc_heartbeat:
+            self._await_plc_heartbeat(status["plc_heartbeat"])
+        if self._has_pc_heartbeat:
+            current = self._read_block(self.map.command)["pc_heartbeat"]
+            self._cmd["pc_heartbeat"] = float(int(current) & HEARTBEAT_MASK)
+        self._setpoint, self._setpoint_t = 0.0, time.monotonic()
+        self._commanded = False
+
+    def _close(self) -> None:
+        if self._bus is not None and self._commanded:
+            try:   # leave the drive in OFF1, best effort
+                self._cmd["control_word"] = float(pd.STW1_READY)
+                self._cmd["speed_rad_s"] = 0.0
+                self._write_command(self._deadline(None))
+            except DeviceError:
+                pass
+        super()._close()
+
+    def _clamp(self, setpoints: Mapping[str, float]) -> Mapping[str, float]:
+        for name in setpoints:
+            if name != "speed_rad_s":
+                raise ConfigError(f"devices.{self.name}.setpoints", "only speed_rad_s", name)
+        value = float(setpoints.get("speed_rad_s", self._setpoint))
+        if not math.isfinite(value):
+            value = 0.0
+        limit = self.max_speed_rad_s
+        value = min(max(value, -limit), limit)
+        now = time.monotonic()
+        if self.max_accel_rad_s2 is not None:
+            step = self.max_accel_rad_s2 * (now - self._setpoint_t)
+            value = min(max(value, self._setpoint - step), self._setpoint + step)
+        self._setpoint, self._setpoint_t = value, now
+        return {"speed_rad_s": value}
+
+    def _exchange(self, setpoints: Mapping[str, float], timeout: float | None
+                  ) -> dict[str, float]:
+        deadline = self._deadline(timeout)
+        self._cmd["speed_rad_s"] = setpoints["speed_rad_s"]
+        self._write_command(deadline)
+        return self._status(deadline)
+
+    def _read(self, timeout: float | None) -> dict[str, float]:
+        return self._status(self._deadline(timeout))
+
+    def _safe_state(self, timeout: float | None) -> None:
+        self._cmd["control_word"] = float(pd.STW1_READY)
+        self._cmd["speed_rad_s"] = self._setpoint = 0.0
+        self._write_command(self._deadline(timeout))
+
+    def _probe(self) -> dict[str, Any]:
+        fb = self._read(None)
+        return {"model": self.model, "url": self.url, "map": self.map.name,
+                "unit": self.unit, "zsw1": f"0x{int(fb['status_word']):04X}", **fb}
+
+    # -- the tick -----------------------------------------------------------------------------
+
+    def _write_command(self, deadline: float) -> None:
+        if self._has_pc_heartbeat:
+            self._cmd["pc_heartbeat"] = float((int(self._cmd["pc_heartbeat"]) + 1)
+                                              & HEARTBEAT_MASK)
+        self._commanded = True
+        bus = self._require_bus()
+        words = self.map.command.encode(self._cmd)
+        self._retrying(deadline, "write", lambda: bus.write(
+            self.unit, self.map.command.start, words, deadline))
+
+    def _status(self, deadline: float) -> dict[str, float]:
+        bus = self._require_bus()
+        sts = self.map.status
+        fb = sts.decode(self._retrying(deadline, "read", lambda: bus.read(
+            self.unit, sts.start, sts.count, deadline)))
+        zsw1 = int(fb["status_word"])
+        fb["operation_enabled"] = 1.0 if zsw1 & pd.ZSW1_OPERATION_ENABLED else 0.0
+        fb["fault"] = 1.0 if zsw1 & pd.ZSW1_FAULT else 0.0
+        if self._has_plc_heartbeat:
+            self._supervise(fb["plc_heartbeat"])
+        return fb
+
+    def _supervise(self, beat: float) -> None:
+        now = time.monotonic()
+        if beat != self._plc_heartbeat:
+            self._plc_heartbeat, self._plc_heartbeat_t = beat, now
+        elif now - self._plc_heartbeat_t > self.heartbeat_timeout_s:
+            raise HeartbeatLostError(
+                f"{self.name} ({self.url}): the PLC heartbeat (register "
+                f"{self.map.status.field('plc_heartbeat').register}) has not changed for "
+                f"{now - self._plc_heartbeat_t:.2f} s (timeout {self.heartbeat_timeout_s:g} s):"
+                " CPU in STOP or PLC program not running")
+
+    def _await_plc_heartbeat(self, first: float) -> None:
+        deadline = time.monotonic() + self.heartbeat_timeout_s
+        beat = first
+        while beat == first:
+            if time.monotonic() > deadline:
+                raise DeviceFaultError(
+                    f"{self.name} ({self.url}): the PLC heartbeat (register "
+                    f"{self.map.status.field('plc_heartbeat').register}) did not change within "
+                    f"{self.heartbeat_timeout_s:g} s: CPU in STOP or PLC program not running")
+            time.sleep(0.002)   # pacing the polls
+            beat = self._read_block(self.map.status)["plc_heartbeat"]
+        self._plc_heartbeat, self._plc_heartbeat_t = beat, time.monotonic()
+
+
+class ModbusServo(ModbusDevice):
+    """The rudder servo over Modbus (SMSMB): goal position in, position and speed out; angles
+    in radians in the rudder frame, as :class:`drivers.feetech.driver.SmsServo`."""
+
+    model = "sm150"
+    setpoint_signals = ("angle_rad",)
+    feedback_signals = ("angle_rad", "speed_rad_s", "error_bits")
+    OPTIONS = SERVO_OPTIONS
+
+    def __init__(self, url: str, name: str, *, zero_offset_rad: float, direction: int,
+                 angle_limit_rad: float, rate_limit_rad_s: float, torque_on_open: bool,
+                 **common: Any) -> None:
+        super().__init__(url, name, **common)
+        self.zero_offset_rad, self.direction = zero_offset_rad, direction
+        self.angle_limit_rad, self.rate_limit_rad_s = angle_limit_rad, rate_limit_rad_s
+        self.torque_on_open = torque_on_open
+        self._centre = CENTRE_COUNTS + zero_offset_rad / RAD_PER_COUNT
+        self._last_angle = 0.0
+        self._last_t = time.monotonic()
+
+    @classmethod
+    def build(cls, url: str, name: str, opts: Mapping[str, Any], key: str,
+              common: dict[str, Any]) -> ModbusDevice:
+        limits = mapping(opts.get("limits"), f"{key}.limits")
+        only_keys(limits, ("angle_rad", "rate_rad_s"), f"{key}.limits")
+        direction = opts.get("direction", 1)
+        if direction not in (1, -1) or isinstance(direction, bool):
+            raise ConfigError(f"{key}.direction", "+1 or -1", direction)
+        angle = number(limits, "angle_rad", f"{key}.limits", 0.61, low=0, high=3.0,
+                       low_open=True)
+        offset = number(opts, "zero_offset_rad", key, 0.0, low=-math.pi, high=math.pi)
+        centre = CENTRE_COUNTS + offset / RAD_PER_COUNT
+        travel = angle / RAD_PER_COUNT
+        if centre - travel < 0 or centre + travel > 4095:
+            raise ConfigError(f"{key}.zero_offset_rad", "an offset whose rudder travel (centre "
+                              "+- limits.angle_rad) stays inside counts 0..4095", offset)
+        return cls(url, name, zero_offset_rad=offset, direction=int(direction),
+                   angle_limit_rad=angle,
+                   rate_limit_rad_s=number(limits, "rate_rad_s", f"{key}.limits", 2.0, low=0,
+                                           high=100, low_open=True),
+                   torque_on_open=flag(opts, "torque_on_open", key, True), **common)
+
+    def torque_enable(self, on: bool, timeout: float | None = None) -> None:
+        """Switch the motor's torque on (holds the goal) or off (the shaft is free)."""
+        self._require_open()
+        self._write_field("torque_switch", 1.0 if on else 0.0, timeout)
+
+    def read_status(self, timeout: float | None = None) -> dict[str, Any]:
+        """Feedback plus every readable extra field (voltage, temperature, current...)."""
+        self._require_open()
+        out: dict[str, Any] = dict(self._read(timeout))
+        for f in self.map.extra.values():
+            out.update(self._read_block(Block(f.name, (f,)), timeout))
+        return out
+
+    # -- conversions --------------------------------------------------------------------------
+
+    def _counts(self, angle_rad: float) -> float:
+        return self._centre + self.direction * angle_rad / RAD_PER_COUNT
+
+    def _angle(self, counts: float) -> float:
+        return self.direction * (counts - self._centre) * RAD_PER_COUNT
+
+    # -- Device hooks -------------------------------------------------------------------------
+
+    def _open(self) -> None:
+        super()._open()
+        fb = self._read(max(self.timeout_s, 0.2))
+        limit = self.angle_limit_rad
+        self._last_angle = max(-limit, min(limit, fb["angle_rad"]))
+        self._last_t = time.monotonic()
+        if self.torque_on_open:
+            goal = {"goal_position": round(self._counts(self._last_angle))}
+            self._write_block(self.map.command, goal, self._deadline(max(self.timeout_s, 0.2)))
+            if "goal_speed" in self.map.extra:
+                self._write_field("goal_speed", round(self.rate_limit_rad_s / RAD_PER_COUNT),
+                                  max(self.timeout_s, 0.2))
+            self._write_field("torque_switch", 1.0, max(self.timeout_s, 0.2))
+
+    def _clamp(self, setpoints: Mapping[str, float]) -> Mapping[str, float]:
+        for key in setpoints:
+            if key != "angle_rad":
+                raise ConfigError(f"devices.{self.name}.setpoints", "only angle_rad", key)
+        angle = float(setpoints.get("angle_rad", self._last_angle))
+        if not math.isfinite(angle):
+            angle = 0.0
+        limit = self.angle_limit_rad
+        angle = min(max(angle, -limit), limit)
+        now = time.monotonic()
+        step = self.rate_limit_rad_s * (now - self._last_t)
+        angle = min(max(angle, self._last_angle - step), self._last_angle + step)
+        self._last_angle, self._last_t = angle, now
+        return {"angle_rad": angle}
+
+    def _exchange(self, setpoints: Mapping[str, float], timeout: float | None
+                  ) -> dict[str, float]:
+        deadline = self._deadline(timeout)
+        goal = {"goal_position": round(self._counts(setpoints["angle_rad"]))}
+        self._write_block(self.map.command, goal, deadline)
+        return self._feedback(deadline)
+
+    def _read(self, timeout: float | None) -> dict[str, float]:
+        return self._feedback(self._deadline(timeout))
+
+    def _safe_state(self, timeout: float | None) -> None:
+        self._last_angle, self._last_t = 0.0, time.monotonic()
+        goal = {"goal_position": round(self._counts(0.0))}
+        self._write_block(self.map.command, goal, self._deadline(timeout))
+
+    def _probe(self) -> dict[str, Any]:
+        return {"model": self.model, "url": self.url, "map": self.map.name,
+                "unit": self.unit, **self.read_status()}
+
+    def _feedback(self, deadline: float) -> dict[str, float]:
+        bus = self._require_bus()
+        sts = self.map.status
+        raw = sts.decode(self._retrying(deadline, "read", lambda: bus.read(
+            self.unit, sts.start, sts.count, deadline)))
+        fb = {"angle_rad": self._angle(raw["present_position"]),
+              "speed_rad_s": self.direction * raw.get("present_speed", 0.0),
+              "error_bits": raw["status"]}
+        bits = int(raw["status"])
+        if bits:
+            self.stats.count_error("servo_error")
+            raise DeviceFaultError(f"{self.name} ({self.url}): the servo reports error bits "
+                                   f"0x{bits:02X} (1 voltage, 2 angle sensor, 4 overheat, "
+                                   "8 overcurrent, 32 overload)")
+        return fb

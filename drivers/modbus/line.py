@@ -1,0 +1,193 @@
+"""An emulated RS-485 line between two ptys: the bus master's port (the pty the driver opens)
+and the devices' port (the pty pymodbus's serial server opens), with what a real line does.
+
+A thread forwards whole RTU frames (lengths from pymodbus's PDU decoder) from one side to the
+other, each after its wire time at the line's baud rate (characters of 1 + 8 + parity + stop
+bits), half duplex: a frame waits until the line is free. A request for a unit the line does
+not host is not forwarded (nobody answers, as on a real multi-drop line). A request that starts
+while a reply is still on the wire is a collision, counted (a correct master never causes one).
+
+Faults: ``corrupt_replies`` (n replies with a flipped CRC byte), ``drop_replies`` (n replies
+lost), ``silent`` (the line is dead for that many seconds), ``reply_latency`` (seconds added
+before every reply).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import heapq
+import os
+import select
+import threading
+import time
+import tty
+from typing import Any
+
+from pymodbus.pdu import DecodePDU
+
+_SPIN_S = 0.0002
+
+
+class _Pty:
+    """One pty pair in raw mode; the slave fd stays open so the master never reads EIO."""
+
+    def __init__(self) -> None:
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.path = os.ttyname(self.slave)
+
+    def close(self) -> None:
+        for fd in (self.master, self.slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+
+def frame_size(decoder: DecodePDU, data: bytes) -> int:
+    """The length of the RTU frame at the start of ``data`` (0: not known yet)."""
+    if len(data) < 4:
+        return 0
+    pdu_class = decoder.lookupPduClass(data)
+    if pdu_class is None:
+        return -1
+    return int(pdu_class.calculateRtuFrameSize(data) or 0)
+
+
+class EmulatedLine:
+    """The line: :attr:`master_path` for the driver, :attr:`device_path` for the server."""
+
+    def __init__(self, name: str, baud: int, units: set[int], bits_per_char: int = 10) -> None:
+        self.name = name
+        self.baud = baud
+        self.units = set(units)
+        self.char_s = bits_per_char / baud
+        self.requests: dict[int, int] = {u: 0 for u in units}
+        self.replies = 0
+        self.collisions = 0
+        self.ignored = 0
+        self._faults: dict[str, Any] = {}
+        self._lock = threading.Lock()
+        self._master = _Pty()
+        self._device = _Pty()
+        self._wake_r, self._wake_w = os.pipe()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._reply_on_wire_until = 0.0
+
+    @property
+    def master_path(self) -> str:
+        return self._master.path
+
+    @property
+    def device_path(self) -> str:
+        return self._device.path
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name=f"rs485-{self.name}",
+                                        daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        with contextlib.suppress(OSError):
+            os.write(self._wake_w, b"x")
+        if self._thread is not None:
+            self._thread.join(5.0)
+            self._thread = None
+        for pty in (self._master, self._device):
+            pty.close()
+        for fd in (self._wake_r, self._wake_w):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def inject(self, fault: str, value: float = 1.0) -> None:
+        """Apply a line fault (see the module docstring); ``clear`` removes them all."""
+        with self._lock:
+            if fault == "clear":
+                self._faults.clear()
+            elif fault in ("corrupt_replies", "drop_replies"):
+                self._faults[fault] = int(value)
+            elif fault == "silent":
+                self._faults[fault] = time.monotonic() + float(value)
+            elif fault == "reply_latency":
+                self._faults[fault] = float(value)
+            else:
+                raise ValueError(f"{self.name}: unknown line fault {fault!r}")
+
+    def counters(self) -> dict[str, Any]:
+        with self._lock:
+            return {"requests": dict(self.requests), "replies": self.replies,
+                    "collisions": self.collisions, "ignored": self.ignored}
+
+    # -- the thread ---------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        requests, replies = DecodePDU(True), DecodePDU(False)
+        buffers = {self._master.master: b"", self._device.master: b""}
+        due: list[tuple[float, int, int, bytes]] = []   # (time, seq, fd, frame)
+        seq = 0
+        wire_free = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            wait = 0.05 if not due else max(0.0, due[0][0] - now - _SPIN_S)
+            ready, _, _ = select.select([self._master.master, self._device.master,
+                                         self._wake_r], [], [], wait)
+            if self._wake_r in ready:
+                break
+            now = time.monotonic()
+            for fd in (self._master.master, self._device.master):
+                if fd not in ready:
+                    continue
+                try:
+                    buffers[fd] += os.read(fd, 4096)
+                except OSError:
+                    continue
+                decoder = requests if fd == self._master.master else replies
+                while True:
+                    data = buffers[fd]
+                    size = frame_size(decoder, data)
+                    if size < 0:          # not a frame start: resynchronise on the next byte
+                        buffers[fd] = data[1:]
+                        continue
+                    if size == 0 or len(data) < size:
+                        break
+                    frame, buffers[fd] = data[:size], data[size:]
+                    out = self._route(fd, frame, now)
+                    if out is None:
+                        continue
+                    target, frame, extra_s = out
+                    start = max(now, wire_free) + extra_s
+                    wire_free = start + len(frame) * self.char_s
+                    if target == self._master.master:
+                        self._reply_on_wire_until = wire_free
+                    heapq.heappush(due, (wire_free, seq, target, frame))
+                    seq += 1
+            while due and due[0][0] - time.monotonic() <= _SPIN_S:
+                when, _, target, frame = heapq.heappop(due)
+                while time.monotonic() < when:
+                    pass   # the last stretch of a frame's wire time is spun
+                with contextlib.suppress(OSError):
+                    os.write(target, frame)
+
+    def _route(self, fd: int, frame: bytes, now: float) -> tuple[int, bytes, float] | None:
+        """Where ``frame`` goes, as it may be changed, and the delay before it starts."""
+        with self._lock:
+            faults = self._faults
+            if now < faults.get("silent", 0.0):
+                return None
+            if fd == self._master.master:   # a request from the bus master
+                unit = frame[0]
+                if unit not in self.units:
+                    self.ignored += 1
+                    return None
+                if now < self._reply_on_wire_until:
+                    self.collisions += 1
+                self.requests[unit] += 1
+                return self._device.master, frame, 0.0
+            if faults.get("drop_replies", 0) > 0:
+                faults["drop_replies"] -= 1
+                return None
+            if faults.get("corrupt_replies", 0) > 0:
+                faults["corrupt_replies"] -= 1
+                frame = frame[:-1] + bytes(((frame[-1] ^ 0x5A),))
+            self.replies += 1
+            return self._master.master, frame, float(faults.get("reply_latency", 0.0))
