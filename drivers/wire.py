@@ -84,6 +84,7 @@ def check_lines(uses: Iterable[LineUse], rate_hz: float, key: str = "bench.contr
     for line, group in lines.items():
         seconds = line_seconds(group)
         names = " and ".join(u.device for u in group)
+        verb = "need" if len(group) > 1 else "needs"
         bauds = sorted({u.baud for u in group})
         if len(bauds) > 1:
             raise ConfigError(f"devices.{group[1].device}.url",
@@ -95,7 +96,7 @@ def check_lines(uses: Iterable[LineUse], rate_hz: float, key: str = "bench.contr
                    f"no baud rate up to {STANDARD_BAUDS[-1]} carries it: lower the rate to "
                    f"{math.floor(1.0 / seconds)} Hz or move a device to another line")
             raise ConfigError(key, f"a rate whose tick of {period * 1e3:.2f} ms the serial line "
-                              f"{line} can carry: {names} need {seconds * 1e3:.2f} ms of wire "
+                              f"{line} can carry: {names} {verb} {seconds * 1e3:.2f} ms of wire "
                               f"time per tick at {bauds[0]} baud ({fix})", rate_hz)
         summary.append(f"line {line}: {names}, {seconds * 1e3:.2f} ms of wire time per tick "
                        f"at {bauds[0]} baud ({seconds / period:.0%} of the "

@@ -60,6 +60,7 @@ from drivers.feetech.memory import (
     VOLTAGE_UNIT_V,
 )
 from drivers.feetech.protocol import ChecksumError, ServoError, WrongIdError
+from drivers.wire import LineUse
 
 QUERY_KEYS = ("baud", "id")
 OPTION_KEYS = ("url", "emulator", "zero_offset_rad", "direction", "limits", "retries",
@@ -262,6 +263,15 @@ class SmsServo(Servo):
         packet = self._transact(sms.read(self.config.servo_id, STATUS_START, STATUS_SIZE),
                                 STATUS_SIZE, timeout, check_bits=False)
         return self._status_of(packet)
+
+    def line_use(self) -> LineUse:
+        """The tick's frames on the bus (SYNC WRITE of the goal, READ of the feedback and its
+        reply) for the wire-time check of ``hil check``."""
+        cfg = self.config
+        frames = (sms.FRAME_OVERHEAD + 5, len(self._read_feedback),
+                  sms.FRAME_OVERHEAD + FEEDBACK_SIZE)
+        return LineUse(cfg.port, self.name, cfg.baud, BITS_PER_BYTE, frames, requests=1,
+                       turnaround_s=50 * RETURN_DELAY_UNIT_S)
 
     def reply_timeout_s(self, request_len: int, reply_len: int) -> float:
         """How long to wait for a reply [s]: both frames' wire time, the servo's return

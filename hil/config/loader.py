@@ -206,17 +206,26 @@ def check_devices(config: Config) -> list[str]:
     I/O). For ``emu://MODEL`` the emulator is built with ``from_options`` (no I/O) and the
     driver is checked against the emulator's ``planned_url()``. One line per device."""
     from drivers.registry import driver_class, emulator_model
+    from drivers.wire import SerialLineUser, check_lines
+    from hil.bench.settings import settings_of
 
-    lines = []
-    for name, spec in config.devices.items():
-        try:
+    lines, uses = [], []
+    try:
+        for name, spec in config.devices.items():
             backend, url = driver_class(spec.url, name, spec.options)
-            backend.from_url(url, name, spec.options)
+            device = backend.from_url(url, name, spec.options)
             model = emulator_model(spec.url)
             where = f"emulator {model}" if model is not None else spec.url
             lines.append(f"{name}: {backend.__name__} at {where}")
-        except ConfigError as err:
-            raise err.with_file(config.file) from None
+            use = device.line_use() if isinstance(device, SerialLineUser) else None
+            if use is not None:   # an emulator's pty is a line of its own
+                uses.append(use if model is None else
+                            dataclasses.replace(use, line=f"{use.line} ({model} of {name})"))
+        if uses:
+            rate = settings_of(config.sections.get("bench")).control_rate_hz
+            lines.extend(check_lines(uses, rate))
+    except ConfigError as err:
+        raise err.with_file(config.file) from None
     return lines
 
 
