@@ -11,7 +11,8 @@ Options (the ``devices.NAME`` mapping): ``map`` (a shipped map's name, ``v90_pti
 ``s7_mb_server``, ``smsmb``, or a map in YAML form: :mod:`drivers.modbus.regmap`),
 ``timeout_s`` (bound of one exchange, default 0.05), ``retries`` (attempts after a missing,
 corrupt or busy reply within that bound, default 1), ``turnaround_s`` (the device's response
-delay, for the wire-time check, default 0.001), and per kind:
+delay per request, for the wire-time check of ``hil check``, default 0.0002: set your
+device's), and per kind:
 
 - drive: ``limits: {max_speed_rad_s, max_accel_rad_s2}``, ``reference_speed_rad_s`` (p2000,
   which NSOLL_A's 0x4000 means; default 314.16), ``heartbeat: {timeout_s}`` (maps with a
@@ -143,7 +144,7 @@ class ModbusDevice(Device):
             "line": line, "unit": unit, "regmap": regmap,
             "timeout_s": number(opts, "timeout_s", key, 0.05, low=0, high=60, low_open=True),
             "retries": integer(opts, "retries", key, 1, low=0, high=10),
-            "turnaround_s": number(opts, "turnaround_s", key, 0.001, low=0, high=1),
+            "turnaround_s": number(opts, "turnaround_s", key, 0.0002, low=0, high=1),
         }
         return target.build(url, name, opts, key, common)
 

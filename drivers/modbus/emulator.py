@@ -128,7 +128,7 @@ class PtiUnit(Unit):
         self.pti.write(offset, words)
 
     def read(self, now: float) -> Mapping[int, int]:
-        return _spread(self.map.status, self.pti.status())
+        return self.pti.registers()
 
     def scan(self, now: float, dt: float) -> None:
         self.pti.scan(now, dt)

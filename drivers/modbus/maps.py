@@ -2,7 +2,9 @@
 (``docs/modbus.md`` explains each, with the device settings that go with it).
 
 - ``v90_pti``: the SINAMICS V90 PTI on Modbus RTU (its manual's 4xxxx numbers): STW1 and
-  NSOLL_A written, ZSW1, NIST_A and the 32-bit NIST_B read. Function codes 3 and 16.
+  NSOLL_A written and ZSW1, NIST_A read every tick (two registers each way, so that a drive
+  and a servo fit one 115200-baud line at 100 Hz); the 32-bit NIST_B (40114/40115) is an
+  ``extra`` field read by ``probe``. Function codes 3 and 16.
 - ``s7_mb_server``: the bench's S7-1200 program serving DB10/DB11 through ``MB_SERVER``: one
   DB ``HIL_MB`` behind ``MB_HOLD_REG``, the command words (DB10's layout) at 40001..40004
   and the status words (DB11's) at 40005..40014; REALs span two registers, high word first.
@@ -35,10 +37,12 @@ SHIPPED: Mapping[str, Mapping[str, Any]] = {
         },
         "status": {
             "status_word": {"register": 40110, "type": "uint16", "doc": "ZSW1"},
-            "speed16_rad_s": {"register": 40111, "type": "int16", "norm": NSOLL,
-                              "doc": "NIST_A, 0x4000 = p2000"},
-            "speed_rad_s": {"register": 40114, "type": "int32", "norm": NSOLL_32,
-                            "doc": "NIST_B, 40114 high word, 40115 low word"},
+            "speed_rad_s": {"register": 40111, "type": "int16", "norm": NSOLL,
+                            "doc": "NIST_A, 0x4000 = p2000"},
+        },
+        "extra": {
+            "speed32_rad_s": {"register": 40114, "type": "int32", "norm": NSOLL_32,
+                              "doc": "NIST_B, 40114 high word, 40115 low word (probe)"},
         },
     },
     "s7_mb_server": {

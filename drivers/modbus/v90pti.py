@@ -60,10 +60,15 @@ class PtiDrive:
         setpoint = self.command["speed_rad_s"]
         drive.step(dt, stw1, setpoint, link_ok=ok)
 
-    def status(self) -> list[int]:
-        """The status block's registers now."""
+    def registers(self) -> dict[int, int]:
+        """Wire offset -> value of every readable register of the map but the command's."""
         d = self.drive
-        values = {"status_word": float(d.status_word()), "speed16_rad_s": d.speed_rad_s,
-                  "speed_rad_s": d.speed_rad_s, "torque_nm": d.torque_nm,
+        values = {"status_word": float(d.status_word()), "speed_rad_s": d.speed_rad_s,
+                  "speed32_rad_s": d.speed_rad_s, "torque_nm": d.torque_nm,
                   "fault_code": float(d.fault_code)}
-        return self.map.status.encode(values)
+        out: dict[int, int] = {}
+        for f in (*self.map.status.fields, *self.map.extra.values()):
+            if f.name in values:
+                for i, word in enumerate(f.encode(values[f.name])):
+                    out[f.offset + i] = word
+        return out

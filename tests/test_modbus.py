@@ -1,0 +1,385 @@
+"""Modbus devices over real transports (pty line, TCP loopback): a plain pymodbus client with
+the documented maps, the drivers against the emulators, faults, the shared RS-485 line, and
+the register maps' validation."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import pytest
+from pymodbus.client import ModbusSerialClient, ModbusTcpClient
+
+from drivers.emulation import EmulatorProcess
+from drivers.modbus.bus import CrcError, ModbusExceptionError
+from drivers.modbus.driver import ModbusDevice, ModbusDrive, ModbusServo
+from drivers.modbus.emulator import ModbusEmulator
+from drivers.modbus.maps import shipped
+from drivers.modbus.regmap import parse_map
+from drivers.s7 import profidrive as pd
+from drivers.s7.tags import default_tag_map
+from drivers.wire import check_lines, line_seconds
+from hil.errors import (
+    ConfigError,
+    DeviceConfigError,
+    DeviceFaultError,
+    DeviceTimeoutError,
+    HeartbeatLostError,
+)
+
+pytestmark = pytest.mark.timeout(60)
+
+DRIVE = {"ramp_up_s": 0.2, "ramp_down_s": 0.2, "telegram_monitoring_s": 0.2}
+
+
+@contextmanager
+def emulator(model: str, **options: Any) -> Iterator[ModbusEmulator]:
+    emu = ModbusEmulator.for_model(model, "dev", options)
+    emu.start()
+    try:
+        yield emu
+    finally:
+        emu.close()
+
+
+@contextmanager
+def device(url: str, **options: Any) -> Iterator[Any]:
+    options.setdefault("timeout_s", 0.2)
+    dev = ModbusDevice.from_url(url, "dev", options)
+    with dev:
+        yield dev
+
+
+def wait_for(condition: Any, within: float = 5.0, every: Any = None) -> None:
+    """Poll ``condition()`` (calling ``every()`` between polls) until true or the deadline."""
+    deadline = time.monotonic() + within
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError("condition not met in time")
+        if every is not None:
+            every()
+        else:
+            time.sleep(0.005)   # pacing the polls
+
+
+def pty_of(url: str) -> str:
+    return url.split("://", 1)[1].split("?", 1)[0]
+
+
+# -- a user's plain pymodbus client with the documented maps ----------------------------------
+
+def test_a_plain_pymodbus_client_runs_the_v90_pti_by_its_manual_numbers() -> None:
+    with emulator("v90-modbus", **DRIVE) as emu:
+        client = ModbusSerialClient(pty_of(emu.url or ""), baudrate=115200, timeout=1)
+        assert client.connect()
+        try:
+            def telegram(stw1: int, nsoll: int) -> list[int]:
+                # manual 40100 (STW1), 40101 (NSOLL_A) = wire offsets 99, 100
+                client.write_registers(99, [stw1, nsoll], device_id=1)
+                return list(client.read_holding_registers(109, count=2, device_id=1).registers)
+
+            wait_for(lambda: telegram(0x047E, 0)[0] & pd.ZSW1_READY_TO_SWITCH_ON)
+            half = 0x2000   # 50 % of p2000 = 1500 rpm
+            wait_for(lambda: telegram(0x047F, half)[1] > 0.95 * half)
+            status = telegram(0x047F, half)
+            assert status[0] & pd.ZSW1_OPERATION_ENABLED
+            high, low = client.read_holding_registers(113, count=2, device_id=1).registers
+            nist_b = high << 16 | low   # 40114 high word, 40115 low word
+            assert nist_b / 0x40000000 == pytest.approx(status[1] / 0x4000, abs=0.01)
+            assert emu.snapshot()["speed_rad_s"] == pytest.approx(157.08, rel=0.05)
+            telegram(0x047E, 0)
+        finally:
+            client.close()
+
+
+def test_a_plain_pymodbus_client_reads_the_plc_words_over_tcp() -> None:
+    with emulator("s7-modbus", ramp_up_s=0.2) as emu:
+        client = ModbusTcpClient("127.0.0.1", port=emu.port, timeout=1)
+        assert client.connect()
+        try:
+            beat = 0
+
+            def exchange(stw1: int, speed: float) -> list[int]:
+                nonlocal beat
+                beat += 1
+                words = client.convert_to_registers(speed, client.DATATYPE.FLOAT32)
+                client.write_registers(0, [beat, stw1, *words], device_id=1)   # 40001..40004
+                return list(client.read_holding_registers(4, count=10, device_id=1).registers)
+
+            wait_for(lambda: exchange(0x047E, 0.0)[1] & pd.ZSW1_READY_TO_SWITCH_ON)
+            wait_for(lambda: client.convert_from_registers(
+                exchange(0x047F, 100.0)[2:4], client.DATATYPE.FLOAT32) > 95.0)
+            status = exchange(0x047F, 100.0)
+            assert status[1] & pd.ZSW1_OPERATION_ENABLED
+            assert client.convert_from_registers(status[8:10], client.DATATYPE.FLOAT32) \
+                == pytest.approx(100.0, abs=0.1)   # 40013: the setpoint the PLC forwards
+        finally:
+            client.close()
+
+
+def test_a_plain_pymodbus_client_moves_the_smsmb_servo() -> None:
+    with emulator("sm150-modbus") as emu:
+        client = ModbusSerialClient(pty_of(emu.url or ""), baudrate=115200, timeout=1)
+        assert client.connect()
+        try:
+            client.write_register(129, 1, device_id=1)        # torque on
+            client.write_register(128, 2048 + 300, device_id=1)
+            wait_for(lambda: client.read_holding_registers(257, count=1, device_id=1)
+                     .registers[0] == 2348)
+            regs = client.read_holding_registers(256, count=8, device_id=1).registers
+            assert regs[0] == 0 and regs[4] == 120   # no error bits, 12.0 V
+        finally:
+            client.close()
+
+
+def test_the_plc_map_is_the_words_of_db10_then_db11() -> None:
+    """The MB_SERVER map and the S7 tag map describe the same bytes (MB_HOLD_REG = one DB
+    holding DB10's 8 bytes, then DB11's 20)."""
+    regmap, tags = shipped("s7_mb_server"), default_tag_map()
+    for block, base in ((tags.command, 0), (tags.status, tags.command.size)):
+        for tag in block.tags:
+            field = regmap.command.field(tag.name) if base == 0 else \
+                regmap.status.field(tag.name)
+            assert 2 * field.offset == base + tag.offset - block.start, tag.name
+
+
+# -- the drive -------------------------------------------------------------------------------
+
+def test_v90_enable_speed_step_off1_fault_and_acknowledge() -> None:
+    with emulator("v90-modbus", **DRIVE) as emu, \
+            device(emu.url or "", map="v90_pti", max_speed=None) if False else \
+            device(emu.url or "", map="v90_pti") as drive:
+        assert isinstance(drive, ModbusDrive)
+        assert drive.enable()["operation_enabled"] == 1.0
+        wait_for(lambda: drive.exchange({"speed_rad_s": 150.0})["speed_rad_s"] > 148.0,
+                 every=lambda: None)
+        assert emu.snapshot()["state"] == "operation_enabled"
+        drive.off1()
+        wait_for(lambda: abs(drive.exchange({"speed_rad_s": 0.0})["speed_rad_s"]) < 1.0)
+        assert emu.snapshot()["state"] == "ready_to_switch_on"
+        emu.inject("drive_fault", code=7900)
+        fb = drive.read()
+        assert fb["fault"] == 1.0
+        with pytest.raises(DeviceFaultError, match="fault"):
+            drive.enable()
+        assert drive.acknowledge_fault()["fault"] == 0.0
+        assert drive.enable()["operation_enabled"] == 1.0
+
+
+def test_the_drive_faults_on_its_telegram_monitoring_when_frames_stop() -> None:
+    with emulator("v90-modbus", **DRIVE) as emu, device(emu.url or "", map="v90_pti") as drive:
+        drive.enable()
+        wait_for(lambda: drive.exchange({"speed_rad_s": 100.0})["speed_rad_s"] > 95.0)
+        stopped = time.monotonic()
+        wait_for(lambda: emu.snapshot()["state"] == "fault")
+        assert time.monotonic() - stopped >= 0.2 * 0.9
+        snap = emu.snapshot()
+        assert snap["fault_code"] == pd.FAULT_SETPOINT_TIMEOUT and snap["telegram_timeouts"] == 1
+        wait_for(lambda: abs(emu.snapshot()["speed_rad_s"]) < 2.0, within=0.2 + 0.2 + 1.0)
+        assert drive.acknowledge_fault()["fault"] == 0.0   # frames again: acknowledgeable
+
+
+def test_the_plc_map_heartbeats_both_ways() -> None:
+    with emulator("s7-modbus", heartbeat_timeout_s=0.2) as emu, \
+            device(emu.url or "", map="s7_mb_server", heartbeat={"timeout_s": 0.2}) as drive:
+        drive.enable()
+        wait_for(lambda: drive.exchange({"speed_rad_s": 50.0})["speed_rad_s"] > 45.0)
+        assert emu.snapshot()["link_active"]
+        # the PC stops: the PLC program sees its heartbeat freeze and stops the drive
+        wait_for(lambda: emu.snapshot()["link_lost"])
+        assert emu.snapshot()["fault_code"] == pd.FAULT_SETPOINT_TIMEOUT
+        drive.acknowledge_fault()
+        # the PLC stops: the driver sees the PLC heartbeat freeze
+        emu.inject("heartbeat_freeze")
+        with pytest.raises(HeartbeatLostError, match="40005"):
+            wait_for(lambda: drive.exchange({"speed_rad_s": 0.0}) is None, within=2.0,
+                     every=lambda: None)
+
+
+# -- the servo -------------------------------------------------------------------------------
+
+def test_the_smsmb_servo_follows_its_goal_in_radians() -> None:
+    with emulator("sm150-modbus") as emu, \
+            device(emu.url or "", map="smsmb", limits={"rate_rad_s": 10.0}) as servo:
+        assert isinstance(servo, ModbusServo)
+        assert emu.snapshot()["torque_on"]
+        wait_for(lambda: abs(servo.exchange({"angle_rad": 0.3})["angle_rad"] - 0.3) < 0.003)
+        assert emu.snapshot()["position_rad"] == pytest.approx(0.3, abs=0.003)
+        status = servo.read_status()
+        assert status["voltage_v"] == pytest.approx(12.0) and status["error_bits"] == 0
+        servo.safe_state()
+        wait_for(lambda: abs(servo.read()["angle_rad"]) < 0.003)
+        assert servo.exchange({"angle_rad": 5.0})["angle_rad"] < 0.62   # clamped to the limit
+
+
+# -- faults: typed errors or counted retries within the bound --------------------------------
+
+def test_a_corrupt_reply_is_a_counted_retry_or_a_crc_error() -> None:
+    with emulator("v90-modbus", **DRIVE) as emu, \
+            device(emu.url or "", map="v90_pti", retries=1) as drive:
+        emu.inject("corrupt_replies", count=1)
+        drive.read()
+        assert drive.stats.errors_by_kind == {"crc": 1} and drive.stats.retries == 1
+        emu.inject("corrupt_replies", count=2)
+        t0 = time.monotonic()
+        with pytest.raises(CrcError):
+            drive.read(timeout=0.2)
+        assert time.monotonic() - t0 < 0.2 + 0.05
+        assert drive.stats.errors_by_kind["crc"] == 3
+
+
+def test_exception_responses_are_typed_and_busy_is_retried() -> None:
+    with emulator("v90-modbus", **DRIVE) as emu, \
+            device(emu.url or "", map="v90_pti", retries=1) as drive:
+        emu.inject("exception", code=6)
+        drive.read()
+        assert drive.stats.errors_by_kind == {"busy": 1} and drive.stats.retries == 1
+        emu.inject("exception", code=2)
+        with pytest.raises(ModbusExceptionError, match="illegal data address") as err:
+            drive.read()
+        assert err.value.code == 2 and drive.stats.retries == 1   # not retried
+
+
+def test_silence_is_a_timeout_within_the_exchange_bound() -> None:
+    with emulator("sm150-modbus") as emu, device(emu.url or "", map="smsmb", retries=2) as servo:
+        emu.inject("silent", duration_s=5.0)
+        t0 = time.monotonic()
+        with pytest.raises(DeviceTimeoutError):
+            servo.exchange({"angle_rad": 0.0}, timeout=0.1)
+        assert 0.09 < time.monotonic() - t0 < 0.1 + 0.05
+        assert servo.stats.timeouts >= 1
+
+
+def test_slow_replies_arrive_late_but_arrive() -> None:
+    with emulator("s7-modbus") as emu, device(emu.url or "", map="s7_mb_server") as drive:
+        emu.inject("reply_latency", latency_s=0.03)
+        t0 = time.monotonic()
+        drive.read(timeout=0.2)
+        assert time.monotonic() - t0 >= 0.03
+        with pytest.raises(DeviceTimeoutError):
+            drive.read(timeout=0.02)
+
+
+def test_a_wrong_unit_or_map_fails_at_open_before_any_write() -> None:
+    with emulator("v90-modbus", **DRIVE) as emu:
+        url = emu.url or ""
+        wrong_unit = ModbusDevice.from_url(url.replace("unit=1", "unit=7"), "propeller",
+                                           {"map": "v90_pti", "timeout_s": 0.05})
+        with pytest.raises(DeviceTimeoutError, match="no device answers at unit 7"):
+            wrong_unit.open()
+        wrong_map = ModbusDevice.from_url(url, "propeller", {"map": "smsmb", "timeout_s": 0.2})
+        with pytest.raises(DeviceConfigError, match="does not fit the device; nothing was"):
+            wrong_map.open()
+        assert emu.line_counters()["ignored"] >= 1
+        assert emu.snapshot()["state"] == "switching_on_inhibited"
+        assert emu.snapshot()["status_word"] & pd.ZSW1_SWITCHING_ON_INHIBITED
+
+
+# -- one RS-485 line, two units ---------------------------------------------------------------
+
+def test_two_units_share_one_line_at_100_hz_without_interleaved_frames() -> None:
+    line = EmulatorProcess("modbus-line", "bus", {
+        "baud": 115200, "units": {1: {"model": "v90-modbus", **DRIVE},
+                                  2: {"model": "sm150-modbus"}}})
+    url = line.start()   # in its own process, as a real line's devices
+    try:
+        # the bound covers a loaded machine's pauses; the median below is the real-time claim
+        with device(url, map="v90_pti", timeout_s=0.2) as drive, \
+                device(url.replace("unit=1", "unit=2"), map="smsmb", timeout_s=0.2) as servo:
+            assert drive.bus is servo.bus    # one bus object for the port
+            uses = [drive.line_use(), servo.line_use()]
+            assert check_lines([u for u in uses if u], 100.0)   # 9.8 ms of the 10 ms fit
+            wire = line_seconds(u for u in uses if u)
+            drive.enable()
+            before = line.call("line_counters")["requests"]
+            requests0 = {1: drive.stats.requests, 2: servo.stats.requests}
+            next_t, spans = time.monotonic(), []
+            for tick in range(300):            # 3 s at 100 Hz
+                next_t += 0.01
+                t0 = time.monotonic()
+                drive.exchange({"speed_rad_s": 50.0})
+                servo.exchange({"angle_rad": 0.2 * (tick % 2)})
+                spans.append(time.monotonic() - t0)
+                left = next_t - time.monotonic()
+                if left > 0:
+                    time.sleep(left)   # the tick's period, not synchronisation
+            counters = line.call("line_counters")
+            assert counters["collisions"] == 0
+            for unit, dev in ((1, drive), (2, servo)):
+                assert counters["requests"][unit] - before[unit] == 600   # write + read a tick
+                assert dev.stats.requests - requests0[unit] == 300 and dev.stats.errors == 0
+            spans.sort()
+            # the emulated line pays the wire time; beyond it each of the 4 transactions costs
+            # the emulator's turnaround (pymodbus's server, ~1-3 ms on a loaded 2-core VM)
+            median = spans[150]
+            print(f"shared line: median tick exchange {median * 1e3:.1f} ms, wire "
+                  f"{wire * 1e3:.1f} ms")
+            assert median < wire + 4 * 0.003, f"median tick exchange {median * 1e3:.1f} ms"
+    finally:
+        line.close()
+
+
+# -- the map format: the off-by-one cannot pass silently --------------------------------------
+
+@pytest.mark.parametrize(("spec", "message"), [
+    ({"register": 100}, "4xxxx form .* 'offset: 100'"),
+    ({"register": 40101, "offset": 100}, "exactly one of"),
+    ({}, "exactly one of"),
+    ({"register": 40101, "type": "word"}, "one of uint16"),
+])
+def test_a_field_must_name_its_register_unambiguously(spec: dict[str, Any], message: str
+                                                      ) -> None:
+    raw = {"kind": "drive", "command": {"control_word": {"register": 40100},
+                                        "speed_rad_s": spec},
+           "status": {"status_word": {"register": 40110}, "speed_rad_s": {"register": 40111}}}
+    with pytest.raises(ConfigError, match=message):
+        parse_map(raw, "devices.propeller.map")
+
+
+def test_the_manual_number_and_the_wire_offset_are_the_same_register() -> None:
+    a = parse_map({"kind": "drive", "command": {"control_word": {"register": 40100},
+                                                "speed_rad_s": {"register": 40101}},
+                   "status": {"status_word": {"register": 40110},
+                              "speed_rad_s": {"register": 40111}}}, "m")
+    assert a.command.start == 99 and a.status.start == 109
+    assert shipped("v90_pti").command.field("control_word").offset == 99
+
+
+def test_a_gap_in_the_command_block_and_overlaps_are_refused() -> None:
+    base = {"kind": "drive", "status": {"status_word": {"register": 40110},
+                                        "speed_rad_s": {"register": 40111}}}
+    with pytest.raises(ConfigError, match="contiguous"):
+        parse_map({**base, "command": {"control_word": {"register": 40100},
+                                       "speed_rad_s": {"register": 40103}}}, "m")
+    with pytest.raises(ConfigError, match="clear of control_word"):
+        parse_map({**base, "command": {"control_word": {"register": 40100, "type": "int32"},
+                                       "speed_rad_s": {"register": 40101}}}, "m")
+
+
+def test_urls_and_options_are_checked_without_io() -> None:
+    with pytest.raises(ConfigError, match="unknown option 'slave'"):
+        ModbusDevice.from_url("modbus+rtu:///dev/ttyUSB0?slave=1", "p", {"map": "v90_pti"})
+    with pytest.raises(ConfigError, match="devices.p.map"):
+        ModbusDevice.from_url("modbus+tcp://10.0.0.1?unit=1", "p", {})
+    with pytest.raises(ConfigError, match="parity"):
+        ModbusDevice.from_url("modbus+rtu:///dev/ttyUSB0?parity=X", "p", {"map": "v90_pti"})
+    with pytest.raises(ConfigError, match="telegram_monitoring_s"):
+        ModbusDevice.from_url("modbus+rtu:///dev/ttyUSB0?unit=1", "p",
+                              {"map": "v90_pti", "timeout_s": 0.05,
+                               "telegram_monitoring_s": 0.08})
+
+
+def test_a_line_that_cannot_carry_the_rate_says_the_baud_it_needs() -> None:
+    drive = ModbusDevice.from_url("modbus+rtu:///dev/ttyUSB0?baud=19200&unit=1", "propeller",
+                                  {"map": "v90_pti"})
+    servo = ModbusDevice.from_url("modbus+rtu:///dev/ttyUSB0?baud=19200&unit=2", "rudder",
+                                  {"map": "smsmb"})
+    uses = [drive.line_use(), servo.line_use()]
+    assert uses[0] is not None and uses[1] is not None
+    assert uses[0].seconds() == pytest.approx((38 + 4 * 3.5) * 10 / 19200 + 2 * 0.0002)
+    with pytest.raises(ConfigError, match=r"propeller and rudder need .* at 19200 baud "
+                                          r"\(38400 baud would carry it\)"):
+        check_lines([u for u in uses if u], 20.0)
+    assert check_lines([uses[0]], 20.0)   # one device alone fits 50 ms
