@@ -95,7 +95,7 @@ devices:
     limits:
       angle_rad: 0.61
       rate_rad_s: 4.0
-    timeout_s: 0.03
+    timeout_s: 0.05
     retries: 1
     emulator:                 # the servo model behind emu://sm150-modbus (SMSMB firmware)
       unit: 1

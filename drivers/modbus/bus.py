@@ -136,6 +136,9 @@ class ModbusBus:
         else:
             self.client = ModbusTcpClient(settings.address, port=settings.port, timeout=1.0,
                                           retries=0, reconnect_delay=0)
+        # the driver counts and bounds its failures: pymodbus must not drop the line after a
+        # few missed replies (a loaded machine or a noisy line recovers on the next frame)
+        self.client.set_max_no_responses(1 << 30)
 
     def connect(self, timeout_s: float) -> None:
         """Open the port / connection (idempotent); DeviceConnectionError if it fails."""

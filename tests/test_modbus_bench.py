@@ -1,0 +1,104 @@
+"""The two Modbus bench configs as real-time runs on their emulators, and the V90 PTI's own
+telegram monitoring stopping the propeller when every hil process is killed."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from drivers.emulation import EmulatorProcess
+from hil.data.record import read_events, read_json
+
+ROOT = Path(__file__).resolve().parent.parent
+HIL = str(Path(sys.executable).with_name("hil"))
+CONFIGS = ("v90modbus_sm150", "s7modbus_sm150mb")
+
+
+def _run(config: str, out: Path, *extra: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([HIL, "run", str(ROOT / "bench_configs" / f"{config}.yaml"), "--out",
+                           str(out), "--no-live", "--no-figures", *extra],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+
+
+@pytest.mark.timeout(150)
+@pytest.mark.parametrize("config", CONFIGS)
+def test_a_30_s_modbus_run_exits_0_complete_and_converging(config: str, tmp_path: Path
+                                                           ) -> None:
+    out = tmp_path / config
+    done = _run(config, out, "--duration", "30")
+    assert done.returncode == 0, done.stderr
+    data = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)
+    assert np.array_equal(data["tick"], np.arange(3000))
+    metrics = read_json(out / "metrics.json")
+    assert metrics["status"] == "completed" and metrics["rows_dropped"] == 0
+    for name in ("propeller", "rudder"):
+        assert metrics["devices"][name]["requests"] >= 3000
+    distance = np.hypot(data["x_e"], data["y_e"])
+    assert distance[0] > 5.0 and np.max(distance[data["t"] >= 25.0]) < 0.2 * distance[0]
+    # the plant's thrust comes from the speed the drive reports over Modbus
+    assert np.corrcoef(data["speed_rad_s"] ** 2, data["tau_u"])[0, 1] > 0.95
+    assert metrics["overruns"] <= 0.01 * metrics["ticks"], metrics["overruns"]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.timeout(120)
+def test_sigkill_of_hil_run_leaves_the_v90_to_its_telegram_monitoring(tmp_path: Path) -> None:
+    config = ROOT / "bench_configs" / "v90modbus_sm150.yaml"
+    options = yaml.safe_load(config.read_text())["devices"]["propeller"]["emulator"]
+    drive = EmulatorProcess("v90-modbus", "propeller", options)   # the drive outlives hil
+    url = drive.start()
+    out = tmp_path / "kill"
+    process = subprocess.Popen([HIL, "run", str(config), "--out", str(out), "--no-live",
+                                "--no-figures", "--duration", "60", "--set",
+                                f"devices.propeller.url={url}"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               cwd=ROOT)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and process.poll() is None:
+            snap = drive.call("snapshot")
+            if snap["state"] == "operation_enabled" and abs(snap["speed_rad_s"]) > 20.0:
+                break
+            time.sleep(0.05)   # polling the run's progress, with a deadline
+        assert process.poll() is None, process.communicate()[1]
+        events = read_events(out / "events.jsonl")
+        pids = next(e for e in events if e["kind"] == "started")["pids"]
+        running = drive.call("snapshot")
+        for pid in (process.pid, *pids.values()):   # the whole PC side dies at once
+            os.kill(pid, signal.SIGKILL)
+        killed = time.monotonic()
+        process.communicate(timeout=10)
+        budget = running["monitoring_s"] + running["ramp_down_s"] * abs(
+            running["speed_rad_s"]) / running["max_speed_rad_s"]
+        standstill_at = None
+        while time.monotonic() < killed + budget + 2.0:
+            snap = drive.call("snapshot")
+            if snap["state"] == "fault" and abs(snap["speed_rad_s"]) < 0.005 * 314.16:
+                standstill_at = time.monotonic()
+                break
+            time.sleep(0.01)   # polling the drive, with a deadline
+        assert standstill_at is not None, snap
+        assert snap["fault_code"] == 1910 and snap["telegram_timeouts"] == 1
+        # within p2040 plus the ramp, with a margin for the polling and a loaded machine
+        assert standstill_at - killed <= budget + 0.3, (standstill_at - killed, budget)
+        assert not [p for p in pids.values() if _alive(p)]
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+        drive.close()
