@@ -36,6 +36,7 @@ from typing import Any, ClassVar
 from urllib.parse import parse_qsl, urlsplit
 
 from drivers.base import Device
+from drivers.contracts import Drive, Servo
 from drivers.drive_control import Telegram1Control
 from drivers.errors import (
     ConfigError,
@@ -258,7 +259,7 @@ class ModbusDevice(Device):
         return self._bus
 
 
-class ModbusDrive(Telegram1Control, ModbusDevice):
+class ModbusDrive(Telegram1Control, ModbusDevice, Drive):
     """The propeller drive over Modbus: STW1 + speed setpoint in, ZSW1 + speed out; with a PLC
     map (``pc_heartbeat`` / ``plc_heartbeat``) the heartbeats of the S7 link as well."""
 
@@ -427,7 +428,7 @@ class ModbusDrive(Telegram1Control, ModbusDevice):
         self._plc_heartbeat, self._plc_heartbeat_t = beat, time.monotonic()
 
 
-class ModbusServo(ModbusDevice):
+class ModbusServo(ModbusDevice, Servo):
     """The rudder servo over Modbus (SMSMB): goal position in, position and speed out; angles
     in radians in the rudder frame, as :class:`drivers.feetech.driver.SmsServo`."""
 
