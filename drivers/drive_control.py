@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from abc import abstractmethod
+from collections.abc import Callable, Mapping
 
 from drivers.errors import DeviceFaultError, DeviceTimeoutError
 from drivers.s7 import profidrive as pd
@@ -20,16 +21,24 @@ class Telegram1Control:
     """Mixin: the state-machine walks on top of ``_command``."""
 
     name: str
+    url: str
     _setpoint: float
 
     @abstractmethod
     def _command(self, control_word: int, timeout: float | None = None) -> dict[str, float]:
         """One exchange with STW1 ``control_word`` and the held setpoint; the feedback."""
 
-    def enable(self, timeout: float = 2.0) -> dict[str, float]:
+    def _link_up(self) -> bool:
+        """Whether the link is there to leave OFF1 on after an acknowledgement attempt."""
+        return True
+
+    def enable(self, timeout: float = 2.0, on_poll: Callable[[], None] | None = None
+               ) -> dict[str, float]:
         """Walk the PROFIdrive state machine to "operation enabled" (OFF1 -> ON + enable
-        operation) at zero setpoint; returns the feedback. Raises DeviceFaultError if the drive
-        is in fault (call :meth:`acknowledge_fault`), DeviceTimeoutError after ``timeout`` [s]."""
+        operation) at zero setpoint; returns the feedback. ``on_poll()`` is called between two
+        polls (the caller's sign of life while it waits). Raises DeviceFaultError if the drive
+        is in fault (call :meth:`acknowledge_fault`), DeviceTimeoutError after ``timeout`` [s]
+        naming the state the drive stays in, its ZSW1 bits and what usually holds it there."""
         deadline = time.monotonic() + timeout
         self._setpoint = 0.0
         fb = self._command(pd.STW1_READY)
@@ -37,23 +46,30 @@ class Telegram1Control:
             zsw1 = int(fb["status_word"])
             if zsw1 & pd.ZSW1_FAULT:
                 raise DeviceFaultError(
-                    f"{self.name}: the drive is in fault {fault_name(fb)}; call "
-                    "acknowledge_fault() first")
+                    f"{self.name} ({self.url}): the drive is in fault {fault_name(fb)} "
+                    f"(ZSW1 {pd.describe_zsw1(zsw1)}); it must be acknowledged (STW1 bit 7, "
+                    "acknowledge_fault()) once its cause is gone")
             if zsw1 & pd.ZSW1_OPERATION_ENABLED:
                 return fb
             if time.monotonic() > deadline:
+                state = pd.drive_state(zsw1)
                 raise DeviceTimeoutError(
-                    f"{self.name}: the drive did not reach 'operation enabled' within "
-                    f"{timeout:g} s (ZSW1 0x{zsw1:04X})")
+                    f"{self.name} ({self.url}): the drive did not reach 'operation enabled' "
+                    f"within {timeout:g} s: it stays in '{state}' (ZSW1 "
+                    f"{pd.describe_zsw1(zsw1)}); usual causes: {pd.CAUSES[state]}")
             inhibited = zsw1 & pd.ZSW1_SWITCHING_ON_INHIBITED
             ready = zsw1 & pd.ZSW1_READY_TO_SWITCH_ON
             word = pd.STW1_RUN if ready and not inhibited else pd.STW1_READY
+            if on_poll is not None:
+                on_poll()
             time.sleep(POLL_S)   # pacing the polls, not synchronisation
             fb = self._command(word)
 
-    def acknowledge_fault(self, timeout: float = 1.0) -> dict[str, float]:
+    def acknowledge_fault(self, timeout: float = 1.0, on_poll: Callable[[], None] | None = None
+                          ) -> dict[str, float]:
         """Acknowledge a drive fault (rising edge of STW1 bit 7, with OFF1) and wait until ZSW1
-        shows none; DeviceFaultError if it persists (its cause is still there)."""
+        shows none; DeviceFaultError if it persists (its cause is still there). ``on_poll()``
+        is called between two polls."""
         deadline = time.monotonic() + timeout
         self._setpoint = 0.0
         fb = self._command(pd.STW1_READY)
@@ -61,12 +77,15 @@ class Telegram1Control:
             while int(fb["status_word"]) & pd.ZSW1_FAULT:
                 if time.monotonic() > deadline:
                     raise DeviceFaultError(
-                        f"{self.name}: fault {fault_name(fb)} persists after acknowledging "
-                        f"for {timeout:g} s: its cause is still present")
+                        f"{self.name} ({self.url}): fault {fault_name(fb)} persists after "
+                        f"acknowledging for {timeout:g} s: its cause is still present")
+                if on_poll is not None:
+                    on_poll()
                 time.sleep(POLL_S)   # pacing the polls
                 fb = self._command(pd.STW1_READY | pd.STW1_ACK)
         finally:
-            fb = self._command(pd.STW1_READY)
+            if self._link_up():
+                fb = self._command(pd.STW1_READY)
         return fb
 
     def off1(self, timeout: float | None = None) -> dict[str, float]:
@@ -76,6 +95,6 @@ class Telegram1Control:
         return self._command(pd.STW1_READY, timeout)
 
 
-def fault_name(fb: dict[str, float]) -> str:
+def fault_name(fb: Mapping[str, float]) -> str:
     code = int(fb.get("fault_code", 0))
     return f"F{code:05d}" if code else "(no fault code)"

@@ -262,6 +262,19 @@ def test_slow_replies_arrive_late_but_arrive() -> None:
             drive.read(timeout=0.02)
 
 
+def test_a_late_reply_after_a_timeout_does_not_derail_the_next_exchanges() -> None:
+    with emulator("v90-modbus", **DRIVE) as emu, \
+            device(emu.url or "", map="v90_pti", retries=1) as drive:
+        emu.inject("reply_latency", latency_s=0.06)
+        with pytest.raises(DeviceTimeoutError):
+            drive.exchange({"speed_rad_s": 0.0}, timeout=0.05)
+        emu.inject("reply_latency", latency_s=0.0)
+        for _ in range(20):   # the late reply arrives meanwhile: discarded, not taken as one
+            drive.exchange({"speed_rad_s": 0.0}, timeout=0.2)
+        assert drive.read(timeout=0.2)["status_word"] == emu.snapshot()["status_word"]
+        assert set(drive.stats.errors_by_kind) <= {"timeout", "stale"}
+
+
 def test_a_wrong_unit_or_map_fails_at_open_before_any_write() -> None:
     with emulator("v90-modbus", **DRIVE) as emu:
         url = emu.url or ""

@@ -50,6 +50,13 @@ class CrcError(ProtocolError):
     kind = "crc"
 
 
+class StaleReplyError(ProtocolError):
+    """A reply of another function than the request's: the late answer to an earlier request
+    that timed out (RTU has no transaction ids), discarded."""
+
+    kind = "stale"
+
+
 class ModbusExceptionError(ProtocolError):
     """The device answered with a Modbus exception response."""
 
@@ -157,7 +164,7 @@ class ModbusBus:
         """FC03: ``count`` holding registers from wire offset ``start``."""
         reply = self._call(deadline, lambda c: c.read_holding_registers(
             start, count=count, device_id=unit), unit, f"reading {count} register(s) at "
-            f"{40001 + start}")
+            f"{40001 + start}", 3)
         registers: list[int] = reply.registers
         if len(registers) != count:
             raise ProtocolError(f"{self._where()} unit {unit}: {len(registers)} registers in "
@@ -167,10 +174,10 @@ class ModbusBus:
     def write(self, unit: int, start: int, words: list[int], deadline: float) -> None:
         """FC16: ``words`` into the holding registers from wire offset ``start``."""
         self._call(deadline, lambda c: c.write_registers(start, words, device_id=unit), unit,
-                   f"writing {len(words)} register(s) at {40001 + start}")
+                   f"writing {len(words)} register(s) at {40001 + start}", 16)
 
-    def _call(self, deadline: float, request: Callable[[Any], Any], unit: int, what: str
-              ) -> Any:
+    def _call(self, deadline: float, request: Callable[[Any], Any], unit: int, what: str,
+              function_code: int) -> Any:
         where = f"{self._where()} unit {unit}"
         with self.lock:
             left = deadline - time.monotonic()
@@ -198,6 +205,9 @@ class ModbusBus:
             raise ModbusExceptionError(
                 f"{where} answered {what} with exception {code} "
                 f"({EXCEPTION_NAMES.get(code, 'unknown')})", code)
+        if (reply.function_code & 0x7F) != function_code:
+            raise StaleReplyError(f"{where}: a late reply (function {reply.function_code}) to "
+                                  f"an earlier request arrived for {what}; discarded")
         return reply
 
     def _where(self) -> str:

@@ -212,7 +212,7 @@ class ModbusDevice(Device):
         return time.monotonic() + (self.timeout_s if timeout is None else timeout)
 
     def _retrying(self, deadline: float, what: str, call: Any) -> Any:
-        """``call()`` with up to ``retries`` more attempts on a missing, corrupt or busy
+        """``call()`` with up to ``retries`` more attempts on a missing, corrupt, busy or stale
         reply before ``deadline``; each failed attempt is counted by kind."""
         attempt = 0
         while True:
@@ -221,7 +221,7 @@ class ModbusDevice(Device):
             except (DeviceTimeoutError, ProtocolError) as err:
                 kind = getattr(err, "kind", "timeout" if isinstance(err, DeviceTimeoutError)
                                else "protocol")
-                retriable = kind in ("timeout", "crc", "busy")
+                retriable = kind in ("timeout", "crc", "busy", "stale")
                 if (not retriable or attempt >= self.retries
                         or time.monotonic() >= deadline):
                     if kind not in ("timeout", "protocol"):

@@ -31,7 +31,7 @@ import math
 import re
 import socket
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 from urllib.parse import parse_qsl, urlsplit
 
@@ -41,6 +41,7 @@ from snap7.type import Area
 from snap7.type import Block as S7BlockType
 
 from drivers.contracts import Drive
+from drivers.drive_control import Telegram1Control
 from drivers.errors import (
     ConfigError,
     DeviceConfigError,
@@ -68,7 +69,7 @@ _HINT = ("on a real S7-1200: a global DB with 'Optimized block access' off, PUT/
          "in the CPU's protection settings")
 
 
-class S7Drive(Drive):
+class S7Drive(Telegram1Control, Drive):
     """The propeller drive as the bench sees it: speed setpoint in, speed/torque/status out;
     a :class:`~drivers.contracts.Drive` (PROFIdrive state machine over STW1/ZSW1)."""
 
@@ -161,67 +162,10 @@ class S7Drive(Drive):
         """True while connected and the PLC's heartbeat keeps changing."""
         return self._client is not None and self._link_ok
 
-    def enable(self, timeout: float = 2.0, on_poll: Callable[[], None] | None = None
-               ) -> dict[str, float]:
-        """Walk the PROFIdrive state machine to "operation enabled" (OFF1 -> ON + enable
-        operation) at zero setpoint; returns the feedback. ``on_poll()`` is called between two
-        polls (the caller's sign of life while it waits). Raises DeviceFaultError if the drive
-        is in fault (call :meth:`acknowledge_fault`), DeviceTimeoutError after ``timeout`` [s]
-        naming the state the drive stays in, its ZSW1 bits and what usually holds it there."""
-        deadline = time.monotonic() + timeout
-        self._setpoint = 0.0
-        fb = self._command(pd.STW1_READY)
-        while True:
-            zsw1 = int(fb["status_word"])
-            if zsw1 & pd.ZSW1_FAULT:
-                raise DeviceFaultError(
-                    f"{self.name} ({self.url}): the drive is in fault {_fault_name(fb)} "
-                    f"(ZSW1 {pd.describe_zsw1(zsw1)}); it must be acknowledged (STW1 bit 7, "
-                    "acknowledge_fault()) once its cause is gone")
-            if zsw1 & pd.ZSW1_OPERATION_ENABLED:
-                return fb
-            if time.monotonic() > deadline:
-                state = pd.drive_state(zsw1)
-                raise DeviceTimeoutError(
-                    f"{self.name} ({self.url}): the drive did not reach 'operation enabled' "
-                    f"within {timeout:g} s: it stays in '{state}' (ZSW1 "
-                    f"{pd.describe_zsw1(zsw1)}); usual causes: {pd.CAUSES[state]}")
-            inhibited = zsw1 & pd.ZSW1_SWITCHING_ON_INHIBITED
-            ready = zsw1 & pd.ZSW1_READY_TO_SWITCH_ON
-            word = pd.STW1_RUN if ready and not inhibited else pd.STW1_READY
-            if on_poll is not None:
-                on_poll()
-            time.sleep(POLL_S)   # pacing the polls, not synchronisation
-            fb = self._command(word)
+    # enable(), acknowledge_fault() and off1() come from Telegram1Control, on _command
 
-    def acknowledge_fault(self, timeout: float = 1.0, on_poll: Callable[[], None] | None = None
-                          ) -> dict[str, float]:
-        """Acknowledge a drive fault (rising edge of STW1 bit 7, with OFF1) and wait until ZSW1
-        shows none; DeviceFaultError if it persists (its cause is still there). ``on_poll()``
-        is called between two polls."""
-        deadline = time.monotonic() + timeout
-        self._setpoint = 0.0
-        fb = self._command(pd.STW1_READY)
-        try:
-            while int(fb["status_word"]) & pd.ZSW1_FAULT:
-                if time.monotonic() > deadline:
-                    raise DeviceFaultError(
-                        f"{self.name} ({self.url}): fault {_fault_name(fb)} persists after "
-                        f"acknowledging for {timeout:g} s: its cause is still present")
-                if on_poll is not None:
-                    on_poll()
-                time.sleep(POLL_S)   # pacing the polls
-                fb = self._command(pd.STW1_READY | pd.STW1_ACK)
-        finally:
-            if self._client is not None:
-                fb = self._command(pd.STW1_READY)
-        return fb
-
-    def off1(self, timeout: float | None = None) -> dict[str, float]:
-        """Command OFF1 (the drive ramps to zero along its ramp-down, then switches off) in one
-        exchange; later exchanges keep it until :meth:`enable`."""
-        self._setpoint = 0.0
-        return self._command(pd.STW1_READY, timeout)
+    def _link_up(self) -> bool:
+        return self._client is not None
 
     def _command(self, control_word: int, timeout: float | None = None) -> dict[str, float]:
         self._cmd["control_word"] = float(control_word)
@@ -529,9 +473,3 @@ def _parse_url(url: str, key: str) -> tuple[str, int, int, int]:
 def _s7_code(err: Exception) -> int | None:
     match = _S7_CODE.search(str(err))
     return int(match.group(1), 16) if match else None
-
-
-def _fault_name(fb: Mapping[str, float]) -> str:
-    code = int(fb.get("fault_code", 0))
-    return f"F{code:05d}" if code else "(no fault code)"
-

@@ -47,7 +47,7 @@ from snap7.type import SrvArea, SrvEvent
 from drivers.contracts import Emulator
 from drivers.errors import ConfigError, DeviceConnectionError
 from drivers.faultkinds import FaultTable, Param
-from drivers.s7.config import integer, mapping, number, only_keys
+from drivers.s7.config import flag, integer, mapping, number, only_keys
 from drivers.s7.drive_options import load_propeller, v90_params
 from drivers.s7.plc import PlcProgram
 from drivers.s7.tags import TagMap

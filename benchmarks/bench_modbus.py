@@ -1,0 +1,106 @@
+"""One tick's drive exchange (FC16 of STW1 + setpoint, FC03 of the status block) through the
+project's driver and through a bare pymodbus client written as a user would, on the same
+emulator (its own process), RTU over the emulated RS-485 line (a pty pair, wire time paid at
+the baud rate) and TCP on loopback. Prints p50/p99 [us], the driver/bare ratio (target <= 1.2)
+and, for RTU, the ratio to the frames' wire time (target <= 1.3x wire + turnaround; the
+emulated line adds no turnaround of its own, pymodbus's server is it).
+
+    python benchmarks/bench_modbus.py [--ticks N] [--baud B]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+from pymodbus.client import ModbusSerialClient, ModbusTcpClient
+
+from drivers.emulation import EmulatorProcess
+from drivers.modbus.driver import ModbusDevice
+
+
+def percentiles(samples: list[float]) -> tuple[float, float]:
+    """(p50, p99) in microseconds."""
+    ordered = sorted(samples)
+    return (statistics.median(ordered) * 1e6,
+            ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))] * 1e6)
+
+
+def timed(ticks_by_name: dict[str, Callable[[int], None]], ticks: int, block: int = 100
+          ) -> dict[str, list[float]]:
+    """Latencies [s] of each tick function, in interleaved blocks (drift hits all alike)."""
+    out: dict[str, list[float]] = {name: [] for name in ticks_by_name}
+    for tick in ticks_by_name.values():
+        for i in range(20):  # warm-up
+            tick(i)
+    done = 0
+    while done < ticks:
+        n = min(block, ticks - done)
+        for name, tick in ticks_by_name.items():
+            for i in range(done, done + n):
+                t0 = time.perf_counter()
+                tick(i)
+                out[name].append(time.perf_counter() - t0)
+        done += n
+    return out
+
+
+def run(transport: str, ticks: int, baud: int) -> None:
+    model, mapping = ("v90-modbus", "v90_pti") if transport == "rtu" else ("s7-modbus",
+                                                                            "s7_mb_server")
+    emu = EmulatorProcess(model, "propeller", {"baud": baud} if transport == "rtu" else {})
+    url = emu.start()
+    try:
+        driver = ModbusDevice.from_url(url, "propeller", {"map": mapping, "timeout_s": 0.5})
+        regmap = driver.map
+        cmd, sts = regmap.command, regmap.status
+        if transport == "rtu":
+            bare = ModbusSerialClient(url.split("://", 1)[1].split("?")[0], baudrate=baud,
+                                      timeout=0.5)
+        else:
+            bare = ModbusTcpClient("127.0.0.1", port=int(url.rsplit(":", 1)[1].split("?")[0]),
+                                   timeout=0.5)
+        words = cmd.encode({"control_word": 0x047E, "speed_rad_s": 0.0})
+        with driver:
+            assert bare.connect()
+            try:
+                def driver_tick(i: int) -> None:
+                    driver.exchange({"speed_rad_s": 0.0})
+
+                def bare_tick(i: int) -> None:
+                    bare.write_registers(cmd.start, words, device_id=1)
+                    bare.read_holding_registers(sts.start, count=sts.count, device_id=1)
+
+                results = timed({"driver": driver_tick, "bare pymodbus": bare_tick}, ticks)
+            finally:
+                bare.close()
+        p50 = {name: percentiles(s) for name, s in results.items()}
+        print(f"{transport.upper()} ({url}), {ticks} ticks:")
+        for name, (a, b) in p50.items():
+            print(f"  {name:14s} p50 {a:8.0f} us  p99 {b:8.0f} us")
+        ratio = p50["driver"][0] / p50["bare pymodbus"][0]
+        ratio99 = p50["driver"][1] / p50["bare pymodbus"][1]
+        print(f"  driver / bare: p50 {ratio:.2f}x, p99 {ratio99:.2f}x (target <= 1.2)")
+        use = driver.line_use()
+        if use is not None:
+            from dataclasses import replace
+            wire = replace(use, gap_chars=0.0, turnaround_s=0.0).seconds()
+            print(f"  wire time of the {use.bytes_per_tick()} bytes at {baud} baud: "
+                  f"{wire * 1e6:.0f} us; driver p50 / wire {p50['driver'][0] / 1e6 / wire:.2f}x")
+    finally:
+        emu.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ticks", type=int, default=1000)
+    parser.add_argument("--baud", type=int, default=115200)
+    args = parser.parse_args()
+    for transport in ("rtu", "tcp"):
+        run(transport, args.ticks, args.baud)
+
+
+if __name__ == "__main__":
+    main()
