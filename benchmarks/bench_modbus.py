@@ -28,21 +28,32 @@ def percentiles(samples: list[float]) -> tuple[float, float]:
             ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))] * 1e6)
 
 
-def timed(ticks_by_name: dict[str, Callable[[int], None]], ticks: int, block: int = 100
-          ) -> dict[str, list[float]]:
-    """Latencies [s] of each tick function, in interleaved blocks (drift hits all alike)."""
-    out: dict[str, list[float]] = {name: [] for name in ticks_by_name}
-    for tick in ticks_by_name.values():
-        for i in range(20):  # warm-up
-            tick(i)
+class Side:
+    """One way of doing the tick, opened only for its own blocks (an RTU port has one
+    master at a time: pyserial locks it)."""
+
+    def __init__(self, open_: Callable[[], None], close: Callable[[], None],
+                 tick: Callable[[], None]) -> None:
+        self.open, self.close, self.tick = open_, close, tick
+
+
+def timed(sides: dict[str, Side], ticks: int, block: int = 100) -> dict[str, list[float]]:
+    """Latencies [s] of each side's tick, in interleaved blocks (drift hits all alike)."""
+    out: dict[str, list[float]] = {name: [] for name in sides}
     done = 0
     while done < ticks:
         n = min(block, ticks - done)
-        for name, tick in ticks_by_name.items():
-            for i in range(done, done + n):
-                t0 = time.perf_counter()
-                tick(i)
-                out[name].append(time.perf_counter() - t0)
+        for name, side in sides.items():
+            side.open()
+            try:
+                for _ in range(10):   # warm-up after (re)opening
+                    side.tick()
+                for _ in range(n):
+                    t0 = time.perf_counter()
+                    side.tick()
+                    out[name].append(time.perf_counter() - t0)
+            finally:
+                side.close()
         done += n
     return out
 
@@ -63,19 +74,18 @@ def run(transport: str, ticks: int, baud: int) -> None:
             bare = ModbusTcpClient("127.0.0.1", port=int(url.rsplit(":", 1)[1].split("?")[0]),
                                    timeout=0.5)
         words = cmd.encode({"control_word": 0x047E, "speed_rad_s": 0.0})
-        with driver:
+
+        def bare_open() -> None:
             assert bare.connect()
-            try:
-                def driver_tick(i: int) -> None:
-                    driver.exchange({"speed_rad_s": 0.0})
 
-                def bare_tick(i: int) -> None:
-                    bare.write_registers(cmd.start, words, device_id=1)
-                    bare.read_holding_registers(sts.start, count=sts.count, device_id=1)
+        def bare_tick() -> None:
+            bare.write_registers(cmd.start, words, device_id=1)
+            bare.read_holding_registers(sts.start, count=sts.count, device_id=1)
 
-                results = timed({"driver": driver_tick, "bare pymodbus": bare_tick}, ticks)
-            finally:
-                bare.close()
+        results = timed({
+            "driver": Side(driver.open, driver.close,
+                           lambda: driver.exchange({"speed_rad_s": 0.0}) and None),
+            "bare pymodbus": Side(bare_open, bare.close, bare_tick)}, ticks)
         p50 = {name: percentiles(s) for name, s in results.items()}
         print(f"{transport.upper()} ({url}), {ticks} ticks:")
         for name, (a, b) in p50.items():

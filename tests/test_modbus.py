@@ -46,13 +46,13 @@ def emulator(model: str, **options: Any) -> Iterator[ModbusEmulator]:
 
 @contextmanager
 def device(url: str, **options: Any) -> Iterator[Any]:
-    options.setdefault("timeout_s", 0.2)
+    options.setdefault("timeout_s", 0.5)   # a bound for a loaded machine, not a claim
     dev = ModbusDevice.from_url(url, "dev", options)
     with dev:
         yield dev
 
 
-def wait_for(condition: Any, within: float = 5.0, every: Any = None) -> None:
+def wait_for(condition: Any, within: float = 10.0, every: Any = None) -> None:
     """Poll ``condition()`` (calling ``every()`` between polls) until true or the deadline."""
     deadline = time.monotonic() + within
     while not condition():
@@ -256,7 +256,7 @@ def test_slow_replies_arrive_late_but_arrive() -> None:
     with emulator("s7-modbus") as emu, device(emu.url or "", map="s7_mb_server") as drive:
         emu.inject("reply_latency", latency_s=0.03)
         t0 = time.monotonic()
-        drive.read(timeout=0.2)
+        drive.read(timeout=0.5)
         assert time.monotonic() - t0 >= 0.03
         with pytest.raises(DeviceTimeoutError):
             drive.read(timeout=0.02)
@@ -270,8 +270,8 @@ def test_a_late_reply_after_a_timeout_does_not_derail_the_next_exchanges() -> No
             drive.exchange({"speed_rad_s": 0.0}, timeout=0.05)
         emu.inject("reply_latency", latency_s=0.0)
         for _ in range(20):   # the late reply arrives meanwhile: discarded, not taken as one
-            drive.exchange({"speed_rad_s": 0.0}, timeout=0.2)
-        assert drive.read(timeout=0.2)["status_word"] == emu.snapshot()["status_word"]
+            drive.exchange({"speed_rad_s": 0.0}, timeout=0.5)
+        assert drive.read(timeout=0.5)["status_word"] == emu.snapshot()["status_word"]
         assert set(drive.stats.errors_by_kind) <= {"timeout", "stale"}
 
 

@@ -16,11 +16,9 @@ to 127.0.0.1. The registers are pymodbus ``SimDevice`` blocks laid out from the 
 the map does not name answers "illegal data address"); their ``action`` feeds every valid frame
 to the model and fills the status registers from it.
 
-Faults (``inject(kind, **params)``): ``exception`` (``code``: 2 illegal data address, 6 busy...,
-``count`` requests, default 1), ``reply_latency`` (``latency_s`` before every reply; 0 ends
-it), ``corrupt_replies`` / ``drop_replies`` (``count``; corrupt on RTU only), ``silent``
-(``duration_s``: nothing answers), ``drive_fault`` (``code``), ``heartbeat_freeze`` (the PLC's
-heartbeat stops; s7-modbus), ``clear``.
+Faults: :attr:`ModbusEmulator.FAULTS` (``exception``, ``reply_latency``, ``corrupt_replies``,
+``drop_replies``, ``silent``, ``drive_fault``, ``heartbeat_freeze``, ``error_bits``,
+``clear``), the one declaration ``inject`` and the bench's fault validation read.
 """
 
 from __future__ import annotations
@@ -33,13 +31,15 @@ import threading
 import time
 from collections.abc import Mapping
 from functools import partial
-from typing import Any
+from typing import Any, ClassVar, Self
 
 from pymodbus.constants import ExcCodes
 from pymodbus.server import ModbusSerialServer, ModbusTcpServer
 from pymodbus.simulator import DataType, SimData, SimDevice
 
+from drivers.contracts import Emulator
 from drivers.errors import ConfigError, DeviceConnectionError
+from drivers.faultkinds import FaultTable, Param
 from drivers.feetech.memory import CENTRE_COUNTS, RAD_PER_COUNT
 from drivers.feetech.servo_model import ServoModel, ServoParams
 from drivers.modbus.line import EmulatedLine
@@ -53,12 +53,8 @@ from drivers.s7.tags import default_tag_map
 from drivers.s7.v90 import V90Drive
 
 HOST = "127.0.0.1"
-FAULTS = ("exception", "reply_latency", "corrupt_replies", "drop_replies", "silent",
-          "drive_fault", "heartbeat_freeze", "clear")
-FAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
-    "exception": ("code", "count"), "reply_latency": ("latency_s",),
-    "corrupt_replies": ("count",), "drop_replies": ("count",), "silent": ("duration_s",),
-    "drive_fault": ("code",), "heartbeat_freeze": ("duration_s",), "clear": ()}
+_COUNT = Param(int, 1, 1_000_000, default=1)
+_UNIT = Param(int, 1, 247)
 
 logging.getLogger("pymodbus").addHandler(logging.NullHandler())
 logging.getLogger("pymodbus").propagate = False
@@ -135,8 +131,7 @@ class PtiUnit(Unit):
 
     def fault(self, kind: str, params: Mapping[str, Any]) -> bool:
         if kind == "drive_fault":
-            self.pti.drive.raise_fault(integer(params, "code", "fault.drive_fault", 7900,
-                                               low=0, high=65535))
+            self.pti.drive.raise_fault(int(params["code"]))
             return True
         if kind == "clear":
             self.pti.drive.release_fault()
@@ -177,8 +172,7 @@ class PlcUnit(Unit):
 
     def fault(self, kind: str, params: Mapping[str, Any]) -> bool:
         if kind == "drive_fault":
-            self.program.drive.raise_fault(integer(params, "code", "fault.drive_fault", 7900,
-                                                   low=0, high=65535))
+            self.program.drive.raise_fault(int(params["code"]))
             return True
         if kind == "heartbeat_freeze":
             self.program.heartbeat_frozen = True
@@ -256,7 +250,7 @@ class ServoUnit(Unit):
 
     def fault(self, kind: str, params: Mapping[str, Any]) -> bool:
         if kind == "error_bits":
-            self.error_bits = integer(params, "bits", "fault.error_bits", 32, low=0, high=255)
+            self.error_bits = int(params["bits"])
             return True
         if kind == "clear":
             self.error_bits = 0
@@ -347,8 +341,7 @@ class ModbusEmulator:
     # -- construction from the device's emulator: options (no I/O) --------------------------
 
     @classmethod
-    def for_model(cls, model: str, name: str, options: Mapping[str, Any] | None
-                  ) -> ModbusEmulator:
+    def for_model(cls, model: str, name: str, options: Mapping[str, Any] | None) -> Self:
         key = f"devices.{name}.emulator"
         opts = mapping(options, key)
         now = time.monotonic()
@@ -543,49 +536,88 @@ class ModbusEmulator:
 
     # -- faults and inspection (methods, for EmulatorProcess.call) ----------------------------
 
-    def inject(self, fault: str, unit: int | None = None, **params: Any) -> None:
-        """Apply ``fault`` (module docstring); ``unit`` picks the device of a line."""
-        if fault not in FAULTS and fault != "error_bits":
-            raise ConfigError("fault", f"one of {', '.join(FAULTS)}", fault)
-        only_keys(params, FAULT_PARAMS.get(fault, ("bits",)), f"fault.{fault}")
-        count = integer(params, "count", f"fault.{fault}", 1, low=0, high=1_000_000)
+    FAULTS: ClassVar[FaultTable] = FaultTable("modbus")
+    """The faults every Modbus emulator applies (``inject``), read by :mod:`hil.bench.faults`
+    too; ``unit`` picks one device of a line (default: every unit that has the fault)."""
+
+    def inject(self, fault: str, *args: Any, **params: Any) -> None:
+        """Apply fault ``fault`` with its parameters (:data:`FAULTS`, positional or by name)."""
+        self.FAULTS.apply(self, fault, args, params)
+
+    @FAULTS.kind("exception", "the next `count` requests are answered with Modbus exception "
+                 "`code` (2 illegal data address, 6 server busy, ...)",
+                 code=Param(int, 1, 11, default=6), count=_COUNT)
+    def _fault_exception(self, code: int, count: int) -> None:
         with self._lock:
-            if fault == "exception":
-                code = integer(params, "code", "fault.exception", 6, low=1, high=11)
-                self._exceptions.extend([code] * count)
-            elif fault == "reply_latency":
-                self._latency_s = number(params, "latency_s", "fault.reply_latency", 0.005,
-                                         low=0, high=10)
-            elif fault == "silent":
-                duration = number(params, "duration_s", "fault.silent", 1.0, low=0, high=1e6)
-                self._silent_until = time.monotonic() + duration
-                if self.line is not None:
-                    self.line.inject("silent", duration)
-            elif fault in ("corrupt_replies", "drop_replies"):
-                if self.line is not None:
-                    self.line.inject(fault, count)
-                elif fault == "drop_replies":
-                    self._tcp_drop += count
-                else:
-                    raise ConfigError("fault", "a fault of a serial line (TCP has no CRC)",
-                                      fault)
-            elif fault == "clear":
-                self._exceptions.clear()
-                self._latency_s, self._tcp_drop, self._silent_until = 0.0, 0, 0.0
-                self._frozen_until.clear()
-                if self.line is not None:
-                    self.line.inject("clear")
-                for u in self.units.values():
-                    u.fault("clear", {})
-            else:
-                targets = [self.units[unit]] if unit is not None else list(self.units.values())
-                if not any(u.fault(fault, params) for u in targets):
-                    raise ConfigError("fault", f"a fault the {self.name} units have", fault)
-                if fault == "heartbeat_freeze":
-                    duration = number(params, "duration_s", "fault.heartbeat_freeze", 0.0,
-                                      low=0, high=1e6)
-                    if duration > 0:
-                        self._frozen_until[fault] = time.monotonic() + duration
+            self._exceptions.extend([code] * count)
+
+    @FAULTS.kind("reply_latency", "`latency_s` before every reply (0 ends it)",
+                 latency_s=Param(float, 0.0, 10.0, default=0.005))
+    def _fault_reply_latency(self, latency_s: float) -> None:
+        with self._lock:
+            self._latency_s = latency_s
+
+    @FAULTS.kind("corrupt_replies", "the next `count` replies fail their CRC (RTU)",
+                 count=_COUNT)
+    def _fault_corrupt_replies(self, count: int) -> None:
+        if self.line is None:
+            raise ConfigError("fault.corrupt_replies", "a fault of a serial line (Modbus TCP "
+                              "has no CRC)", self.transport)
+        self.line.inject("corrupt_replies", count)
+
+    @FAULTS.kind("drop_replies", "the next `count` replies are lost", count=_COUNT)
+    def _fault_drop_replies(self, count: int) -> None:
+        if self.line is not None:
+            self.line.inject("drop_replies", count)
+        else:
+            with self._lock:
+                self._tcp_drop += count
+
+    @FAULTS.kind("silent", "nothing answers for `duration_s`",
+                 duration_s=Param(float, 0.0, 1e6, default=1.0))
+    def _fault_silent(self, duration_s: float) -> None:
+        with self._lock:
+            self._silent_until = time.monotonic() + duration_s
+        if self.line is not None:
+            self.line.inject("silent", duration_s)
+
+    @FAULTS.kind("drive_fault", "the drive faults with fault code `code` (OFF1 reaction) "
+                 "until acknowledged", code=Param(int, 1, 65535, default=7900), unit=_UNIT)
+    def _fault_drive_fault(self, code: int, unit: int | None = None) -> None:
+        self._unit_fault("drive_fault", unit, code=code)
+
+    @FAULTS.kind("heartbeat_freeze", "the PLC's heartbeat counter stops (s7-modbus) for "
+                 "`duration_s` (0: until clear)",
+                 duration_s=Param(float, 0.0, 1e6, default=0.0), unit=_UNIT)
+    def _fault_heartbeat_freeze(self, duration_s: float, unit: int | None = None) -> None:
+        self._unit_fault("heartbeat_freeze", unit)
+        if duration_s > 0:
+            with self._lock:
+                self._frozen_until["heartbeat_freeze"] = time.monotonic() + duration_s
+
+    @FAULTS.kind("error_bits", "the servo reports error `bits` (32 overload, 4 overheat...)",
+                 bits=Param(int, 0, 255, default=32), unit=_UNIT)
+    def _fault_error_bits(self, bits: int, unit: int | None = None) -> None:
+        self._unit_fault("error_bits", unit, bits=bits)
+
+    @FAULTS.kind("clear", "ends every fault, releases the drive fault")
+    def _fault_clear(self) -> None:
+        with self._lock:
+            self._exceptions.clear()
+            self._latency_s, self._tcp_drop, self._silent_until = 0.0, 0, 0.0
+            self._frozen_until.clear()
+            for u in self.units.values():
+                u.fault("clear", {})
+        if self.line is not None:
+            self.line.inject("clear")
+
+    def _unit_fault(self, kind: str, unit: int | None, **params: Any) -> None:
+        with self._lock:
+            if unit is not None and unit not in self.units:
+                raise ConfigError(f"fault.{kind}.unit", f"one of {sorted(self.units)}", unit)
+            targets = [self.units[unit]] if unit is not None else list(self.units.values())
+            if not any(u.fault(kind, params) for u in targets):
+                raise ConfigError("fault", f"a fault the {self.name} units have", kind)
 
     def snapshot(self, unit: int | None = None) -> dict[str, Any]:
         """The state of one unit (default: the first) as plain values."""
@@ -613,35 +645,33 @@ class V90ModbusEmulator(ModbusEmulator):
     """``emu://v90-modbus``."""
 
     @classmethod
-    def from_options(cls, name: str, options: Mapping[str, Any] | None = None
-                     ) -> ModbusEmulator:
-        return ModbusEmulator.for_model("v90-modbus", name, options)
+    def from_options(cls, name: str, options: Mapping[str, Any] | None = None) -> Self:
+        return cls.for_model("v90-modbus", name, options)
 
 
 class S7ModbusEmulator(ModbusEmulator):
     """``emu://s7-modbus``."""
 
     @classmethod
-    def from_options(cls, name: str, options: Mapping[str, Any] | None = None
-                     ) -> ModbusEmulator:
-        return ModbusEmulator.for_model("s7-modbus", name, options)
+    def from_options(cls, name: str, options: Mapping[str, Any] | None = None) -> Self:
+        return cls.for_model("s7-modbus", name, options)
 
 
 class Sm150ModbusEmulator(ModbusEmulator):
     """``emu://sm150-modbus``."""
 
     @classmethod
-    def from_options(cls, name: str, options: Mapping[str, Any] | None = None
-                     ) -> ModbusEmulator:
-        return ModbusEmulator.for_model("sm150-modbus", name, options)
+    def from_options(cls, name: str, options: Mapping[str, Any] | None = None) -> Self:
+        return cls.for_model("sm150-modbus", name, options)
 
 
 class ModbusLineEmulator(ModbusEmulator):
     """``emu://modbus-line``: several units on one RS-485 line."""
 
     @classmethod
-    def from_options(cls, name: str, options: Mapping[str, Any] | None = None
-                     ) -> ModbusEmulator:
-        return ModbusEmulator.for_model("modbus-line", name, options)
+    def from_options(cls, name: str, options: Mapping[str, Any] | None = None) -> Self:
+        return cls.for_model("modbus-line", name, options)
 
 
+_CONTRACTS: tuple[type[Emulator], ...] = (V90ModbusEmulator, S7ModbusEmulator,
+                                          Sm150ModbusEmulator, ModbusLineEmulator)
