@@ -286,8 +286,19 @@ def test_a_wrong_unit_or_map_fails_at_open_before_any_write() -> None:
         with pytest.raises(DeviceConfigError, match="does not fit the device; nothing was"):
             wrong_map.open()
         assert emu.line_counters()["ignored"] >= 1
-        assert emu.snapshot()["state"] == "switching_on_inhibited"
-        assert emu.snapshot()["status_word"] & pd.ZSW1_SWITCHING_ON_INHIBITED
+        assert emu.snapshot()["writes"] == 0
+
+
+def test_a_passive_open_writes_nothing() -> None:
+    """What ``hil probe`` does (the driver's passive_options): read, close, no write."""
+    with emulator("sm150-modbus") as emu:
+        with device(emu.url or "", map="smsmb", **ModbusDevice.passive_options) as servo:
+            assert "voltage_v" in servo.probe()
+        assert emu.snapshot()["writes"] == 0 and not emu.snapshot()["torque_on"]
+    with emulator("v90-modbus", **DRIVE) as emu:
+        with device(emu.url or "", map="v90_pti", **ModbusDevice.passive_options) as drive:
+            assert drive.probe()["map"] == "v90_pti"
+        assert emu.snapshot()["writes"] == 0
 
 
 # -- one RS-485 line, two units ---------------------------------------------------------------
@@ -299,8 +310,8 @@ def test_two_units_share_one_line_at_100_hz_without_interleaved_frames() -> None
     url = line.start()   # in its own process, as a real line's devices
     try:
         # the bound covers a loaded machine's pauses; the median below is the real-time claim
-        with device(url, map="v90_pti", timeout_s=0.2) as drive, \
-                device(url.replace("unit=1", "unit=2"), map="smsmb", timeout_s=0.2) as servo:
+        with device(url, map="v90_pti", timeout_s=0.5) as drive, \
+                device(url.replace("unit=1", "unit=2"), map="smsmb", timeout_s=0.5) as servo:
             assert drive.bus is servo.bus    # one bus object for the port
             uses = [drive.line_use(), servo.line_use()]
             assert check_lines([u for u in uses if u], 100.0)   # 9.8 ms of the 10 ms fit

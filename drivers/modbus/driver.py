@@ -19,7 +19,8 @@ device's), and per kind:
   ``plc_heartbeat``), ``telegram_monitoring_s`` (what p2040 is set to on the drive: the
   driver refuses a tick slower than half of it);
 - servo: ``zero_offset_rad``, ``direction``, ``limits: {angle_rad, rate_rad_s}``,
-  ``torque_on_open`` (default true).
+  ``torque_on_open`` (default true: hold the present angle with torque on after ``open``;
+  accepted by drives too, where it changes nothing, so ``hil probe`` can pass it to any).
 
 :meth:`open` reads every block of the map before writing anything: no answer is "no device
 at unit N" (check unit, baud, parity, wiring), an illegal-address exception is a map that does
@@ -56,9 +57,10 @@ from drivers.wire import LineUse
 
 RTU_FORM = "modbus+rtu://PORT?baud=B&unit=U[&parity=N|E|O&stopbits=1|2]"
 TCP_FORM = "modbus+tcp://HOST[:PORT]?unit=U"
-COMMON_OPTIONS = ("url", "emulator", "map", "timeout_s", "retries", "turnaround_s")
+COMMON_OPTIONS = ("url", "emulator", "map", "timeout_s", "retries", "turnaround_s",
+                  "torque_on_open")
 DRIVE_OPTIONS = ("limits", "reference_speed_rad_s", "heartbeat", "telegram_monitoring_s")
-SERVO_OPTIONS = ("zero_offset_rad", "direction", "limits", "torque_on_open")
+SERVO_OPTIONS = ("zero_offset_rad", "direction", "limits")
 RTU_GAP_CHARS = 3.5
 """Silence between two RTU frames [characters]."""
 CENTRE_COUNTS = 2048
@@ -119,6 +121,9 @@ class ModbusDevice(Device):
     Build one with :meth:`from_url`, which picks the class from the map's kind."""
 
     model: ClassVar[str] = "modbus"
+    #: ``hil probe`` opens with these: a servo's torque is left as found (a drive is never
+    #: enabled at open, and its close writes OFF1 only after this session commanded it)
+    passive_options: ClassVar[Mapping[str, Any]] = {"torque_on_open": False}
 
     def __init__(self, url: str, name: str, *, line: mb.LineSettings, unit: int,
                  regmap: RegisterMap, timeout_s: float, retries: int, turnaround_s: float
@@ -375,7 +380,9 @@ class ModbusDrive(Telegram1Control, ModbusDevice, Drive):
         self._write_command(self._deadline(timeout))
 
     def _probe(self) -> dict[str, Any]:
-        fb = self._read(None)
+        fb: dict[str, Any] = dict(self._read(None))
+        for f in self.map.extra.values():
+            fb.update(self._read_block(Block(f.name, (f,))))
         return {"model": self.model, "url": self.url, "map": self.map.name,
                 "unit": self.unit, "zsw1": f"0x{int(fb['status_word']):04X}", **fb}
 

@@ -240,7 +240,7 @@ class ServoUnit(Unit):
                   "present_speed": s.vel * RAD_PER_COUNT, "voltage_v": self.voltage_v,
                   "temperature_c": self.temperature_c, "moving": float(s.vel != 0.0),
                   "current_a": s.effort_nm() / s.p.stall_torque_nm * 2.0}
-        out: dict[int, int] = {}
+        out: dict[int, int] = dict(self.regs)   # what was written (goal, torque, limits...)
         for f in (*m.status.fields, *m.extra.values()):
             if f.name in values:
                 for i, w in enumerate(f.encode(values[f.name])):
@@ -326,6 +326,8 @@ class ModbusEmulator:
         self.line: EmulatedLine | None = None
         self._lock = threading.Lock()
         self._exceptions: list[int] = []
+        self.writes: dict[int, int] = {}
+        """Write requests each unit has executed (FC06/FC16)."""
         self._latency_s = 0.0
         self._tcp_drop = 0
         self._silent_until = 0.0
@@ -506,6 +508,7 @@ class ModbusEmulator:
             code = self._exceptions.pop(0) if self._exceptions else 0
             if not code:
                 if set_values is not None and function_code in (6, 16):
+                    self.writes[unit.unit] = self.writes.get(unit.unit, 0) + 1
                     unit.write(address, [int(v) for v in set_values], now)
                 else:
                     image = unit.read(now)
@@ -622,7 +625,8 @@ class ModbusEmulator:
     def snapshot(self, unit: int | None = None) -> dict[str, Any]:
         """The state of one unit (default: the first) as plain values."""
         with self._lock:
-            return self.units[self.first_unit() if unit is None else unit].snapshot()
+            uid = self.first_unit() if unit is None else unit
+            return {**self.units[uid].snapshot(), "writes": self.writes.get(uid, 0)}
 
     def line_counters(self) -> dict[str, Any]:
         """The emulated line's counters (requests per unit, collisions); {} over TCP."""
