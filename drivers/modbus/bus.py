@@ -16,6 +16,7 @@ On a POSIX serial port the reply is awaited with ``select`` on the port, not wit
 
 from __future__ import annotations
 
+import logging
 import select
 import threading
 import time
@@ -35,6 +36,12 @@ from drivers.errors import (
     DeviceTimeoutError,
     ProtocolError,
 )
+
+# pymodbus logs every failed open, missed reply and frame dump at WARNING/ERROR; with no handler
+# configured Python prints them on stderr, in the middle of the CLI's one-sentence errors. The
+# driver reports each of them as a typed error, so pymodbus's log stays silent unless the user
+# configures one (as the S7 emulator does for snap7's server).
+logging.getLogger("pymodbus").addHandler(logging.NullHandler())
 
 EXCEPTION_NAMES = {1: "illegal function", 2: "illegal data address", 3: "illegal data value",
                    4: "server device failure", 5: "acknowledge", 6: "server device busy",

@@ -42,6 +42,7 @@ from drivers.drive_control import Telegram1Control
 from drivers.errors import (
     ConfigError,
     DeviceConfigError,
+    DeviceConnectionError,
     DeviceError,
     DeviceFaultError,
     DeviceTimeoutError,
@@ -179,7 +180,12 @@ class ModbusDevice(Device):
     def _open(self) -> None:
         bus = mb.acquire(self.line, self.name)
         self._bus = bus
-        bus.connect(self.timeout_s * 4)
+        try:
+            bus.connect(self.timeout_s * 4)
+        except DeviceConnectionError as err:
+            hint = ("check the port and that your user may open it (dialout group)"
+                    if self.line.transport == "rtu" else "check the address and port 502")
+            raise DeviceConnectionError(f"{self.name} ({self.url}): {err}: {hint}") from None
         self._verify()
 
     def _close(self) -> None:

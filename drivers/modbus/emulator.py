@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import logging
 import math
 import threading
 import time
@@ -56,8 +55,6 @@ HOST = "127.0.0.1"
 _COUNT = Param(int, 1, 1_000_000, default=1)
 _UNIT = Param(int, 1, 247)
 
-logging.getLogger("pymodbus").addHandler(logging.NullHandler())
-logging.getLogger("pymodbus").propagate = False
 
 
 # -- the units: one model behind one map each --------------------------------------------------
