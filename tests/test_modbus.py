@@ -407,3 +407,26 @@ def test_a_line_that_cannot_carry_the_rate_says_the_baud_it_needs() -> None:
                                           r"\(38400 baud would carry it\)"):
         check_lines([u for u in uses if u], 20.0)
     assert check_lines([uses[0]], 20.0)   # one device alone fits 50 ms
+
+
+@pytest.mark.parametrize("order", ["big", "little"])
+@pytest.mark.parametrize(("rtype", "value"), [("uint16", 1151.0), ("int16", -1234.0),
+                                              ("uint32", 70000.0), ("int32", -70000.0),
+                                              ("float32", 12.5)])
+def test_each_type_round_trips_in_its_word_order(rtype: str, value: float, order: str) -> None:
+    regmap = parse_map({"kind": "drive", "command": {
+        "control_word": {"offset": 0}, "speed_rad_s": {"offset": 1, "type": rtype,
+                                                       "word_order": order}},
+        "status": {"status_word": {"offset": 10}, "speed_rad_s": {"offset": 11}}}, "m")
+    words = regmap.command.encode({"control_word": 1.0, "speed_rad_s": value})
+    assert regmap.command.decode(words)["speed_rad_s"] == value
+    if rtype == "float32":   # 12.5 = 0x41480000: high word first unless 'little'
+        assert words[1:] == ([0x4148, 0] if order == "big" else [0, 0x4148])
+
+
+def test_values_saturate_at_their_type_and_nan_is_zero() -> None:
+    block = shipped("v90_pti").with_reference(314.16).command
+    words = block.encode({"control_word": 1e9, "speed_rad_s": float("nan")})
+    assert words == [0xFFFF, 0]
+    assert block.decode(block.encode({"speed_rad_s": -1e9}))["speed_rad_s"] == \
+        pytest.approx(-32768 * 314.16 / 0x4000)

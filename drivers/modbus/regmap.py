@@ -21,7 +21,6 @@ raw / norm * the device's reference speed, e.g. 0x4000 = p2000), ``access`` (``r
 
 from __future__ import annotations
 
-import math
 import struct
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -53,11 +52,14 @@ class RegType(Enum):
 
     @property
     def struct(self) -> struct.Struct:
-        return struct.Struct(str(self.value[1]))
+        return _STRUCTS[self.value[1]]
 
     @property
     def is_int(self) -> bool:
         return bool(self.value[2])
+
+
+_STRUCTS = {fmt: struct.Struct(fmt) for fmt in (">H", ">h", ">I", ">i", ">f")}
 
 
 def register_to_offset(number_4x: int, key: str) -> int:
@@ -102,42 +104,29 @@ class Field:
 
     def encode(self, value: float) -> list[int]:
         """The registers holding SI ``value`` (saturated to the type, NaN as 0)."""
-        raw = value / self.scale
-        if raw != raw:
-            raw = 0.0
-        t = self.type
-        if t.is_int:
-            bits = 16 * t.count
-            signed = t in (RegType.INT16, RegType.INT32)
-            low, high = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if signed else (0,
-                                                                                    (1 << bits) - 1)
-            data = t.struct.pack(min(max(round(raw) if math.isfinite(raw) else
-                                         (high if raw > 0 else low), low), high))
-        else:
-            data = t.struct.pack(min(max(raw, -3.4028234e38), 3.4028234e38))
-        words = [int.from_bytes(data[i:i + 2], "big") for i in range(0, len(data), 2)]
-        return words[::-1] if self.word_order == "little" else words
+        return Block(self.name, (self,)).encode({self.name: value})
 
     def decode(self, words: list[int], at: int = 0) -> float:
         """The SI value of the field's registers at ``words[at:]``."""
-        part = words[at:at + self.type.count]
-        if self.word_order == "little":
-            part = part[::-1]
-        raw = self.type.struct.unpack(b"".join(w.to_bytes(2, "big") for w in part))[0]
-        return float(raw) * self.scale
+        return Block(self.name, (self,)).decode(words[at:at + self.type.count])[self.name]
 
 
 class Block:
-    """The fields of one section as one span of registers ``start .. start + count - 1``."""
+    """The fields of one section as one span of registers ``start .. start + count - 1``,
+    with a precompiled codec (the tick encodes and decodes a block twice)."""
 
-    __slots__ = ("name", "fields", "start", "count", "_rel")
+    __slots__ = ("name", "fields", "start", "count", "_codec")
 
     def __init__(self, name: str, fields: tuple[Field, ...]) -> None:
         self.name = name
         self.fields = fields
         self.start = min(f.offset for f in fields) if fields else 0
         self.count = (max(f.end for f in fields) - self.start) if fields else 0
-        self._rel = [(f, f.offset - self.start) for f in fields]
+        # (name, struct, first register in the block, registers, scale, low, high, integer?,
+        #  low word first?)
+        self._codec = [(f.name, f.type.struct, f.offset - self.start, f.type.count, f.scale,
+                        *_raw_range(f.type), f.type.is_int, f.word_order == "little")
+                       for f in fields]
 
     def __contains__(self, name: object) -> bool:
         return any(f.name == name for f in self.fields)
@@ -149,15 +138,45 @@ class Block:
         raise KeyError(name)
 
     def encode(self, values: Mapping[str, float]) -> list[int]:
-        """The block's registers holding ``values`` (a missing name encodes 0)."""
+        """The block's registers holding ``values`` (a missing name encodes 0; saturated to
+        each type's range, NaN as 0)."""
         words = [0] * self.count
-        for f, rel in self._rel:
-            words[rel:rel + f.type.count] = f.encode(values.get(f.name, 0.0))
+        get = values.get
+        for name, st, rel, n, scale, low, high, is_int, little in self._codec:
+            raw = get(name, 0.0) / scale
+            if raw != raw:
+                raw = 0.0
+            raw = low if raw < low else high if raw > high else raw
+            data = st.pack(round(raw) if is_int else raw)
+            if n == 1:
+                words[rel] = (data[0] << 8) | data[1]
+            else:
+                hi_w, lo_w = (data[0] << 8) | data[1], (data[2] << 8) | data[3]
+                words[rel], words[rel + 1] = (lo_w, hi_w) if little else (hi_w, lo_w)
         return words
 
     def decode(self, words: list[int]) -> dict[str, float]:
         """The SI value of every field in the block's registers."""
-        return {f.name: f.decode(words, rel) for f, rel in self._rel}
+        out = {}
+        for name, st, rel, n, scale, _, _, _, little in self._codec:
+            if n == 1:
+                w = words[rel]
+                data = bytes((w >> 8, w & 0xFF))
+            else:
+                a, b = (words[rel + 1], words[rel]) if little else (words[rel], words[rel + 1])
+                data = bytes((a >> 8, a & 0xFF, b >> 8, b & 0xFF))
+            out[name] = float(st.unpack(data)[0]) * scale
+        return out
+
+
+def _raw_range(t: RegType) -> tuple[float, float]:
+    """The raw values a type holds (float32: its finite range)."""
+    if not t.is_int:
+        return -3.4028234e38, 3.4028234e38
+    bits = 16 * t.count
+    if t in (RegType.INT16, RegType.INT32):
+        return float(-(1 << (bits - 1))), float((1 << (bits - 1)) - 1)
+    return 0.0, float((1 << bits) - 1)
 
 
 @dataclass(frozen=True)
