@@ -430,3 +430,21 @@ def test_values_saturate_at_their_type_and_nan_is_zero() -> None:
     assert words == [0xFFFF, 0]
     assert block.decode(block.encode({"speed_rad_s": -1e9}))["speed_rad_s"] == \
         pytest.approx(-32768 * 314.16 / 0x4000)
+
+
+def test_hil_check_sums_each_serial_line_including_the_feetech_bus() -> None:
+    from pathlib import Path
+
+    from hil.config.loader import check_devices, load_config
+
+    configs = Path(__file__).resolve().parents[1] / "bench_configs"
+    lines = check_devices(load_config(configs / "v90modbus_sm150.yaml"))
+    assert any("propeller" in line and "wire time per tick at 115200 baud" in line
+               for line in lines)
+    # the SMS rudder: 31 bytes at 115200 baud, 2.8 ms: too long for 500 Hz
+    with pytest.raises(ConfigError, match=r"rudder needs 2\.79 ms .* \(187500 baud would"):
+        check_devices(load_config(configs / "v90_sm150.yaml",
+                                  ["bench.control_rate_hz=500"]))
+    with pytest.raises(ConfigError, match=r"propeller needs .* at 19200 baud \(57600 baud"):
+        check_devices(load_config(configs / "v90modbus_sm150.yaml", [
+            "devices.propeller.url=modbus+rtu:///dev/ttyUSB0?baud=19200&unit=1"]))
