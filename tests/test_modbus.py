@@ -46,7 +46,8 @@ def emulator(model: str, **options: Any) -> Iterator[ModbusEmulator]:
 
 @contextmanager
 def device(url: str, **options: Any) -> Iterator[Any]:
-    options.setdefault("timeout_s", 0.5)   # a bound for a loaded machine, not a claim
+    options.setdefault("timeout_s", 0.5)   # bounds for a loaded machine, not claims
+    options.setdefault("reply_margin_s", 0.2)
     dev = ModbusDevice.from_url(url, "dev", options)
     with dev:
         yield dev
@@ -243,13 +244,14 @@ def test_exception_responses_are_typed_and_busy_is_retried() -> None:
 
 
 def test_silence_is_a_timeout_within_the_exchange_bound() -> None:
-    with emulator("sm150-modbus") as emu, device(emu.url or "", map="smsmb", retries=2) as servo:
+    with emulator("sm150-modbus") as emu, \
+            device(emu.url or "", map="smsmb", retries=2, reply_margin_s=0.02) as servo:
         emu.inject("silent", duration_s=5.0)
         t0 = time.monotonic()
         with pytest.raises(DeviceTimeoutError):
             servo.exchange({"angle_rad": 0.0}, timeout=0.1)
-        assert 0.09 < time.monotonic() - t0 < 0.1 + 0.05
-        assert servo.stats.timeouts >= 1
+        assert time.monotonic() - t0 < 0.1 + 0.05   # three attempts, all inside the bound
+        assert servo.stats.retries == 2 and servo.stats.timeouts == 3
 
 
 def test_slow_replies_arrive_late_but_arrive() -> None:
@@ -448,3 +450,14 @@ def test_hil_check_sums_each_serial_line_including_the_feetech_bus() -> None:
     with pytest.raises(ConfigError, match=r"propeller needs .* at 19200 baud \(57600 baud"):
         check_devices(load_config(configs / "v90modbus_sm150.yaml", [
             "devices.propeller.url=modbus+rtu:///dev/ttyUSB0?baud=19200&unit=1"]))
+
+
+def test_a_lost_rtu_reply_is_retried_inside_the_exchange_bound() -> None:
+    with emulator("sm150-modbus") as emu, \
+            device(emu.url or "", map="smsmb", retries=1, timeout_s=0.5,
+                   reply_margin_s=0.02) as servo:
+        emu.inject("drop_replies", count=1)
+        t0 = time.monotonic()
+        servo.exchange({"angle_rad": 0.0})   # the attempt waits wire time + 20 ms, then retries
+        assert time.monotonic() - t0 < 0.5
+        assert servo.stats.retries == 1 and servo.stats.errors_by_kind == {"timeout": 1}

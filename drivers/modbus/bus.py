@@ -58,8 +58,8 @@ class CrcError(ProtocolError):
 
 
 class StaleReplyError(ProtocolError):
-    """A reply of another function than the request's: the late answer to an earlier request
-    that timed out (RTU has no transaction ids), discarded."""
+    """Only replies of another function than the request's arrived before the deadline: late
+    answers to earlier requests that timed out (RTU has no transaction ids), discarded."""
 
     kind = "stale"
 
@@ -139,6 +139,7 @@ class ModbusBus:
         self.settings = settings
         self.users = 0
         self.transactions = 0
+        self.stale_replies = 0
         self.lock = threading.Lock()
         self.client: Any
         if settings.transport == "rtu":
@@ -167,24 +168,27 @@ class ModbusBus:
         with self.lock:
             self.client.close()
 
-    def read(self, unit: int, start: int, count: int, deadline: float) -> list[int]:
-        """FC03: ``count`` holding registers from wire offset ``start``."""
+    def read(self, unit: int, start: int, count: int, deadline: float,
+             on_stale: Callable[[], None] | None = None) -> list[int]:
+        """FC03: ``count`` holding registers from wire offset ``start``; ``on_stale()`` is
+        called for each late reply to an earlier request discarded meanwhile."""
         reply = self._call(deadline, lambda c: c.read_holding_registers(
             start, count=count, device_id=unit), unit, f"reading {count} register(s) at "
-            f"{40001 + start}", 3)
+            f"{40001 + start}", 3, on_stale)
         registers: list[int] = reply.registers
         if len(registers) != count:
             raise ProtocolError(f"{self._where()} unit {unit}: {len(registers)} registers in "
                                 f"the reply, {count} asked")
         return registers
 
-    def write(self, unit: int, start: int, words: list[int], deadline: float) -> None:
+    def write(self, unit: int, start: int, words: list[int], deadline: float,
+              on_stale: Callable[[], None] | None = None) -> None:
         """FC16: ``words`` into the holding registers from wire offset ``start``."""
         self._call(deadline, lambda c: c.write_registers(start, words, device_id=unit), unit,
-                   f"writing {len(words)} register(s) at {40001 + start}", 16)
+                   f"writing {len(words)} register(s) at {40001 + start}", 16, on_stale)
 
     def _call(self, deadline: float, request: Callable[[Any], Any], unit: int, what: str,
-              function_code: int) -> Any:
+              function_code: int, on_stale: Callable[[], None] | None) -> Any:
         where = f"{self._where()} unit {unit}"
         with self.lock:
             left = deadline - time.monotonic()
@@ -199,6 +203,22 @@ class ModbusBus:
             self.transactions += 1
             try:
                 reply = request(client)
+                while (reply.function_code & 0x7F) != function_code:
+                    # the late answer to an earlier request that timed out (RTU has no
+                    # transaction ids): discarded, and this request's reply awaited
+                    self.stale_replies += 1
+                    if on_stale is not None:
+                        on_stale()
+                    left = deadline - time.monotonic()
+                    if left <= 0.0:
+                        raise StaleReplyError(f"{where}: only a late reply (function "
+                                              f"{reply.function_code}) to an earlier request "
+                                              f"arrived for {what}")
+                    client.comm_params.timeout_connect = left
+                    try:
+                        reply = client.transaction.sync_get_response(unit, 0)
+                    except TimeoutError:
+                        raise ModbusIOException("no reply after a stale one") from None
             except ModbusIOException as err:
                 raise DeviceTimeoutError(f"{where}: no reply to {what} in time") from err
             except ConnectionException as err:
@@ -212,9 +232,6 @@ class ModbusBus:
             raise ModbusExceptionError(
                 f"{where} answered {what} with exception {code} "
                 f"({EXCEPTION_NAMES.get(code, 'unknown')})", code)
-        if (reply.function_code & 0x7F) != function_code:
-            raise StaleReplyError(f"{where}: a late reply (function {reply.function_code}) to "
-                                  f"an earlier request arrived for {what}; discarded")
         return reply
 
     def _where(self) -> str:

@@ -10,7 +10,8 @@ URLs::
 Options (the ``devices.NAME`` mapping): ``map`` (a shipped map's name, ``v90_pti``,
 ``s7_mb_server``, ``smsmb``, or a map in YAML form: :mod:`drivers.modbus.regmap`),
 ``timeout_s`` (bound of one exchange, default 0.05), ``retries`` (attempts after a missing,
-corrupt or busy reply within that bound, default 1), ``turnaround_s`` (the device's response
+corrupt or busy reply within that bound, default 1; on RTU an attempt waits the frames' wire
+time, the turnaround and ``reply_margin_s``, default 0.02), ``turnaround_s`` (the device's response
 delay per request, for the wire-time check of ``hil check``, default 0.0002: set your
 device's), and per kind:
 
@@ -59,7 +60,7 @@ from drivers.wire import LineUse
 RTU_FORM = "modbus+rtu://PORT?baud=B&unit=U[&parity=N|E|O&stopbits=1|2]"
 TCP_FORM = "modbus+tcp://HOST[:PORT]?unit=U"
 COMMON_OPTIONS = ("url", "emulator", "map", "timeout_s", "retries", "turnaround_s",
-                  "torque_on_open")
+                  "reply_margin_s", "torque_on_open")
 DRIVE_OPTIONS = ("limits", "reference_speed_rad_s", "heartbeat", "telegram_monitoring_s")
 SERVO_OPTIONS = ("zero_offset_rad", "direction", "limits")
 RTU_GAP_CHARS = 3.5
@@ -127,11 +128,12 @@ class ModbusDevice(Device):
     passive_options: ClassVar[Mapping[str, Any]] = {"torque_on_open": False}
 
     def __init__(self, url: str, name: str, *, line: mb.LineSettings, unit: int,
-                 regmap: RegisterMap, timeout_s: float, retries: int, turnaround_s: float
-                 ) -> None:
+                 regmap: RegisterMap, timeout_s: float, retries: int, turnaround_s: float,
+                 reply_margin_s: float) -> None:
         super().__init__(url, name)
         self.line, self.unit, self.map = line, unit, regmap
         self.timeout_s, self.retries, self.turnaround_s = timeout_s, retries, turnaround_s
+        self.reply_margin_s = reply_margin_s
         self._bus: mb.ModbusBus | None = None
 
     @classmethod
@@ -152,6 +154,7 @@ class ModbusDevice(Device):
             "timeout_s": number(opts, "timeout_s", key, 0.05, low=0, high=60, low_open=True),
             "retries": integer(opts, "retries", key, 1, low=0, high=10),
             "turnaround_s": number(opts, "turnaround_s", key, 0.0002, low=0, high=1),
+            "reply_margin_s": number(opts, "reply_margin_s", key, 0.02, low=0, high=10),
         }
         return target.build(url, name, opts, key, common)
 
@@ -222,13 +225,21 @@ class ModbusDevice(Device):
     def _deadline(self, timeout: float | None) -> float:
         return time.monotonic() + (self.timeout_s if timeout is None else timeout)
 
-    def _retrying(self, deadline: float, what: str, call: Any) -> Any:
-        """``call()`` with up to ``retries`` more attempts on a missing, corrupt, busy or stale
-        reply before ``deadline``; each failed attempt is counted by kind."""
+    def _retrying(self, deadline: float, frame_bytes: int, call: Any) -> Any:
+        """``call(attempt_deadline)`` with up to ``retries`` more attempts on a missing,
+        corrupt, busy or stale reply before ``deadline``; each failed attempt is counted by
+        kind. On RTU an attempt waits the frames' wire time, the turnaround and
+        ``reply_margin_s``, so a lost reply is retried inside the exchange's bound."""
         attempt = 0
         while True:
+            if self.line.transport == "rtu":
+                wait = (frame_bytes * self.line.bits_per_char / self.line.baud
+                        + self.turnaround_s + self.reply_margin_s)
+                attempt_deadline = min(deadline, time.monotonic() + wait)
+            else:
+                attempt_deadline = deadline
             try:
-                return call()
+                return call(attempt_deadline)
             except (DeviceTimeoutError, ProtocolError) as err:
                 kind = getattr(err, "kind", "timeout" if isinstance(err, DeviceTimeoutError)
                                else "protocol")
@@ -242,18 +253,28 @@ class ModbusDevice(Device):
                 self.stats.retries += 1
                 attempt += 1
 
+    def _read_words(self, start: int, count: int, deadline: float) -> list[int]:
+        """FC03 of ``count`` registers from wire ``start``, retried (see :meth:`_retrying`)."""
+        bus, unit = self._require_bus(), self.unit
+        words: list[int] = self._retrying(deadline, 13 + 2 * count,
+                                          lambda d: bus.read(unit, start, count, d,
+                                                             self._count_stale))
+        return words
+
+    def _write_words(self, start: int, words: list[int], deadline: float) -> None:
+        """FC16 of ``words`` from wire ``start``, retried (see :meth:`_retrying`)."""
+        bus, unit = self._require_bus(), self.unit
+        self._retrying(deadline, 17 + 2 * len(words),
+                       lambda d: bus.write(unit, start, words, d, self._count_stale))
+
+    def _count_stale(self) -> None:
+        self.stats.count_error("stale")
+
     def _read_block(self, block: Block, timeout: float | None = None) -> dict[str, float]:
-        bus = self._require_bus()
-        deadline = self._deadline(timeout)
-        words = self._retrying(deadline, "read", lambda: bus.read(
-            self.unit, block.start, block.count, deadline))
-        return block.decode(words)
+        return block.decode(self._read_words(block.start, block.count, self._deadline(timeout)))
 
     def _write_block(self, block: Block, values: Mapping[str, float], deadline: float) -> None:
-        bus = self._require_bus()
-        words = block.encode(values)
-        self._retrying(deadline, "write", lambda: bus.write(
-            self.unit, block.start, words, deadline))
+        self._write_words(block.start, block.encode(values), deadline)
 
     def _write_field(self, name: str, value: float, timeout: float | None = None) -> None:
         field = self.map.field(name)
@@ -399,16 +420,11 @@ class ModbusDrive(Telegram1Control, ModbusDevice, Drive):
             self._cmd["pc_heartbeat"] = float((int(self._cmd["pc_heartbeat"]) + 1)
                                               & HEARTBEAT_MASK)
         self._commanded = True
-        bus = self._require_bus()
-        words = self.map.command.encode(self._cmd)
-        self._retrying(deadline, "write", lambda: bus.write(
-            self.unit, self.map.command.start, words, deadline))
+        self._write_block(self.map.command, self._cmd, deadline)
 
     def _status(self, deadline: float) -> dict[str, float]:
-        bus = self._require_bus()
         sts = self.map.status
-        fb = sts.decode(self._retrying(deadline, "read", lambda: bus.read(
-            self.unit, sts.start, sts.count, deadline)))
+        fb = sts.decode(self._read_words(sts.start, sts.count, deadline))
         zsw1 = int(fb["status_word"])
         fb["operation_enabled"] = 1.0 if zsw1 & pd.ZSW1_OPERATION_ENABLED else 0.0
         fb["fault"] = 1.0 if zsw1 & pd.ZSW1_FAULT else 0.0
@@ -555,10 +571,8 @@ class ModbusServo(ModbusDevice, Servo):
                 "unit": self.unit, **self.read_status()}
 
     def _feedback(self, deadline: float) -> dict[str, float]:
-        bus = self._require_bus()
         sts = self.map.status
-        raw = sts.decode(self._retrying(deadline, "read", lambda: bus.read(
-            self.unit, sts.start, sts.count, deadline)))
+        raw = sts.decode(self._read_words(sts.start, sts.count, deadline))
         fb = {"angle_rad": self._angle(raw["present_position"]),
               "speed_rad_s": self.direction * raw.get("present_speed", 0.0),
               "error_bits": raw["status"]}
