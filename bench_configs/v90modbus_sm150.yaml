@@ -78,7 +78,7 @@ devices:
     url: emu://v90-modbus     # real bench: modbus+rtu:///dev/ttyUSB0?baud=115200&unit=1
     map: v90_pti              # STW1/NSOLL_A at 40100/40101, ZSW1/NIST_A/NIST_B at 40110..40115
     reference_speed_rad_s: 314.16   # p2000: what NSOLL_A's 0x4000 means (3000 rpm)
-    telegram_monitoring_s: 0.2      # what p2040 is set to on the drive (200 ms)
+    telegram_monitoring_s: 0.5      # what p2040 is set to on the drive (500 ms)
     limits:
       max_speed_rad_s: 314.16 # 3000 rpm, the V90's rated speed; enforced before the wire
       max_accel_rad_s2: 1500.0
@@ -87,7 +87,7 @@ devices:
     emulator:                 # the V90 PTI model behind emu://v90-modbus (ignored otherwise)
       unit: 1                 # p29004
       baud: 115200            # p29009; its wire time is emulated
-      telegram_monitoring_s: 0.2  # p2040
+      telegram_monitoring_s: 0.5  # p2040, as the PLC's 0.5 s heartbeat supervision
       speed_time_constant_s: 0.05
       ramp_up_s: 0.3          # p1120
       ramp_down_s: 0.3        # p1121: the OFF1 ramp of the safe state and of F01910

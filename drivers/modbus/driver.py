@@ -63,6 +63,8 @@ COMMON_OPTIONS = ("url", "emulator", "map", "timeout_s", "retries", "turnaround_
                   "reply_margin_s", "torque_on_open")
 DRIVE_OPTIONS = ("limits", "reference_speed_rad_s", "heartbeat", "telegram_monitoring_s")
 SERVO_OPTIONS = ("zero_offset_rad", "direction", "limits")
+OPEN_TIMEOUT_S = 0.5
+"""Bound of each check ``open`` makes (reads only), whatever the tick's timeout [s]."""
 RTU_GAP_CHARS = 3.5
 """Silence between two RTU frames [characters]."""
 CENTRE_COUNTS = 2048
@@ -204,7 +206,7 @@ class ModbusDevice(Device):
             if not block.count:
                 continue
             try:
-                self._read_block(block, max(self.timeout_s, 0.2))
+                self._read_block(block, max(self.timeout_s, OPEN_TIMEOUT_S), patient=True)
             except DeviceTimeoutError as err:
                 raise DeviceTimeoutError(
                     f"{self.name} ({self.url}): no device answers at unit {self.unit} on "
@@ -225,14 +227,16 @@ class ModbusDevice(Device):
     def _deadline(self, timeout: float | None) -> float:
         return time.monotonic() + (self.timeout_s if timeout is None else timeout)
 
-    def _retrying(self, deadline: float, frame_bytes: int, call: Any) -> Any:
+    def _retrying(self, deadline: float, frame_bytes: int, call: Any, patient: bool = False
+                  ) -> Any:
         """``call(attempt_deadline)`` with up to ``retries`` more attempts on a missing,
         corrupt, busy or stale reply before ``deadline``; each failed attempt is counted by
         kind. On RTU an attempt waits the frames' wire time, the turnaround and
-        ``reply_margin_s``, so a lost reply is retried inside the exchange's bound."""
+        ``reply_margin_s``, so a lost reply is retried inside the exchange's bound; a
+        ``patient`` call (the checks of ``open``) gives each attempt the whole bound."""
         attempt = 0
         while True:
-            if self.line.transport == "rtu":
+            if self.line.transport == "rtu" and not patient:
                 wait = (frame_bytes * self.line.bits_per_char / self.line.baud
                         + self.turnaround_s + self.reply_margin_s)
                 attempt_deadline = min(deadline, time.monotonic() + wait)
@@ -253,32 +257,39 @@ class ModbusDevice(Device):
                 self.stats.retries += 1
                 attempt += 1
 
-    def _read_words(self, start: int, count: int, deadline: float) -> list[int]:
+    def _read_words(self, start: int, count: int, deadline: float, patient: bool = False
+                    ) -> list[int]:
         """FC03 of ``count`` registers from wire ``start``, retried (see :meth:`_retrying`)."""
         bus, unit = self._require_bus(), self.unit
         words: list[int] = self._retrying(deadline, 13 + 2 * count,
                                           lambda d: bus.read(unit, start, count, d,
-                                                             self._count_stale))
+                                                             self._count_stale), patient)
         return words
 
-    def _write_words(self, start: int, words: list[int], deadline: float) -> None:
+    def _write_words(self, start: int, words: list[int], deadline: float,
+                     patient: bool = False) -> None:
         """FC16 of ``words`` from wire ``start``, retried (see :meth:`_retrying`)."""
         bus, unit = self._require_bus(), self.unit
         self._retrying(deadline, 17 + 2 * len(words),
-                       lambda d: bus.write(unit, start, words, d, self._count_stale))
+                       lambda d: bus.write(unit, start, words, d, self._count_stale), patient)
 
     def _count_stale(self) -> None:
         self.stats.count_error("stale")
 
-    def _read_block(self, block: Block, timeout: float | None = None) -> dict[str, float]:
-        return block.decode(self._read_words(block.start, block.count, self._deadline(timeout)))
+    def _read_block(self, block: Block, timeout: float | None = None, patient: bool = False
+                    ) -> dict[str, float]:
+        return block.decode(self._read_words(block.start, block.count, self._deadline(timeout),
+                                             patient))
 
-    def _write_block(self, block: Block, values: Mapping[str, float], deadline: float) -> None:
-        self._write_words(block.start, block.encode(values), deadline)
+    def _write_block(self, block: Block, values: Mapping[str, float], deadline: float,
+                     patient: bool = False) -> None:
+        self._write_words(block.start, block.encode(values), deadline, patient)
 
-    def _write_field(self, name: str, value: float, timeout: float | None = None) -> None:
+    def _write_field(self, name: str, value: float, timeout: float | None = None,
+                     patient: bool = False) -> None:
         field = self.map.field(name)
-        self._write_block(Block(name, (field,)), {name: value}, self._deadline(timeout))
+        self._write_block(Block(name, (field,)), {name: value}, self._deadline(timeout),
+                          patient)
 
     def _require_bus(self) -> mb.ModbusBus:
         if self._bus is None:
@@ -356,11 +367,13 @@ class ModbusDrive(Telegram1Control, ModbusDevice, Drive):
 
     def _open(self) -> None:
         super()._open()
-        status = self._read_block(self.map.status, max(self.timeout_s, 0.2))
+        status = self._read_block(self.map.status, max(self.timeout_s, OPEN_TIMEOUT_S),
+                                  patient=True)
         if self._has_plc_heartbeat:
             self._await_plc_heartbeat(status["plc_heartbeat"])
         if self._has_pc_heartbeat:
-            current = self._read_block(self.map.command)["pc_heartbeat"]
+            current = self._read_block(self.map.command, max(self.timeout_s, OPEN_TIMEOUT_S),
+                                       patient=True)["pc_heartbeat"]
             self._cmd["pc_heartbeat"] = float(int(current) & HEARTBEAT_MASK)
         self._setpoint, self._setpoint_t = 0.0, time.monotonic()
         self._commanded = False
@@ -524,17 +537,18 @@ class ModbusServo(ModbusDevice, Servo):
 
     def _open(self) -> None:
         super()._open()
-        fb = self._read(max(self.timeout_s, 0.2))
+        fb = self._feedback(self._deadline(max(self.timeout_s, OPEN_TIMEOUT_S)), patient=True)
         limit = self.angle_limit_rad
         self._last_angle = max(-limit, min(limit, fb["angle_rad"]))
         self._last_t = time.monotonic()
         if self.torque_on_open:
             goal = {"goal_position": round(self._counts(self._last_angle))}
-            self._write_block(self.map.command, goal, self._deadline(max(self.timeout_s, 0.2)))
+            bound = max(self.timeout_s, OPEN_TIMEOUT_S)
+            self._write_block(self.map.command, goal, self._deadline(bound), patient=True)
             if "goal_speed" in self.map.extra:
                 self._write_field("goal_speed", round(self.rate_limit_rad_s / RAD_PER_COUNT),
-                                  max(self.timeout_s, 0.2))
-            self._write_field("torque_switch", 1.0, max(self.timeout_s, 0.2))
+                                  bound, patient=True)
+            self._write_field("torque_switch", 1.0, bound, patient=True)
 
     def _clamp(self, setpoints: Mapping[str, float]) -> Mapping[str, float]:
         for key in setpoints:
@@ -570,9 +584,9 @@ class ModbusServo(ModbusDevice, Servo):
         return {"model": self.model, "url": self.url, "map": self.map.name,
                 "unit": self.unit, **self.read_status()}
 
-    def _feedback(self, deadline: float) -> dict[str, float]:
+    def _feedback(self, deadline: float, patient: bool = False) -> dict[str, float]:
         sts = self.map.status
-        raw = sts.decode(self._read_words(sts.start, sts.count, deadline))
+        raw = sts.decode(self._read_words(sts.start, sts.count, deadline, patient))
         fb = {"angle_rad": self._angle(raw["present_position"]),
               "speed_rad_s": self.direction * raw.get("present_speed", 0.0),
               "error_bits": raw["status"]}
