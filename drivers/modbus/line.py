@@ -5,7 +5,9 @@ A thread forwards whole RTU frames (lengths from pymodbus's PDU decoder) from on
 other, each after its wire time at the line's baud rate (characters of 1 + 8 + parity + stop
 bits), half duplex: a frame waits until the line is free. A request for a unit the line does
 not host is not forwarded (nobody answers, as on a real multi-drop line). A request that starts
-while a reply is still on the wire is a collision, counted (a correct master never causes one).
+while a reply is still on the wire, or while the device has not answered the previous one, is a
+collision: counted and not heard (pymodbus's serial server would take two queued frames for
+one; a correct master waits, a retry after a timeout may collide).
 
 Faults: ``corrupt_replies`` (n replies with a flipped CRC byte), ``drop_replies`` (n replies
 lost), ``silent`` (the line is dead for that many seconds), ``reply_latency`` (seconds added
@@ -26,6 +28,9 @@ from typing import Any
 from pymodbus.pdu import DecodePDU
 
 _SPIN_S = 0.0002
+DEVICE_BUSY_S = 0.25
+"""How long a device stays busy with a request it has not answered: a request that arrives
+meanwhile is not heard (one transaction at a time, as on a real half-duplex line) [s]."""
 
 
 class _Pty:
@@ -72,6 +77,7 @@ class EmulatedLine:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._reply_on_wire_until = 0.0
+        self._awaiting_since = -1e9
 
     @property
     def master_path(self) -> str:
@@ -179,10 +185,16 @@ class EmulatedLine:
                 if unit not in self.units:
                     self.ignored += 1
                     return None
-                if now < self._reply_on_wire_until:
+                if now < self._reply_on_wire_until or (
+                        now - self._awaiting_since < DEVICE_BUSY_S):
+                    # the master did not wait for the answer to its last request: the device
+                    # is still busy with that one and does not hear this frame
                     self.collisions += 1
+                    return None
                 self.requests[unit] += 1
+                self._awaiting_since = now
                 return self._device.master, frame, 0.0
+            self._awaiting_since = -1e9   # the device has answered (even if it is lost)
             if faults.get("drop_replies", 0) > 0:
                 faults["drop_replies"] -= 1
                 return None
@@ -190,4 +202,5 @@ class EmulatedLine:
                 faults["corrupt_replies"] -= 1
                 frame = frame[:-1] + bytes(((frame[-1] ^ 0x5A),))
             self.replies += 1
+            self._awaiting_since = -1e9
             return self._master.master, frame, float(faults.get("reply_latency", 0.0))
