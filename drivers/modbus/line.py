@@ -47,14 +47,24 @@ class _Pty:
                 os.close(fd)
 
 
+MAX_FRAME = 256
+"""The longest RTU frame (address, PDU of at most 253 bytes, CRC)."""
+STALE_PART_S = 0.02
+"""A frame not complete this long after its first byte is garbage: dropped (RTU ends a frame
+at 3.5 characters of silence) [s]."""
+
+
 def frame_size(decoder: DecodePDU, data: bytes) -> int:
-    """The length of the RTU frame at the start of ``data`` (0: not known yet)."""
+    """The length of the RTU frame at the start of ``data`` (0: not known yet; -1: no frame
+    starts here)."""
     if len(data) < 4:
         return 0
-    pdu_class = decoder.lookupPduClass(data)
-    if pdu_class is None:
+    try:
+        pdu_class = decoder.lookupPduClass(data)
+        size = int(pdu_class.calculateRtuFrameSize(data) or 0) if pdu_class else -1
+    except Exception:  # noqa: BLE001 - a PDU pymodbus cannot size: not a frame we carry
         return -1
-    return int(pdu_class.calculateRtuFrameSize(data) or 0)
+    return -1 if size > MAX_FRAME else size
 
 
 class EmulatedLine:
@@ -69,6 +79,7 @@ class EmulatedLine:
         self.replies = 0
         self.collisions = 0
         self.ignored = 0
+        self.garbled = 0
         self._faults: dict[str, Any] = {}
         self._lock = threading.Lock()
         self._master = _Pty()
@@ -122,28 +133,37 @@ class EmulatedLine:
     def counters(self) -> dict[str, Any]:
         with self._lock:
             return {"requests": dict(self.requests), "replies": self.replies,
-                    "collisions": self.collisions, "ignored": self.ignored}
+                    "collisions": self.collisions, "ignored": self.ignored,
+                    "garbled": self.garbled}
 
     # -- the thread ---------------------------------------------------------------------------
 
     def _run(self) -> None:
         requests, replies = DecodePDU(True), DecodePDU(False)
         buffers = {self._master.master: b"", self._device.master: b""}
+        started = {self._master.master: 0.0, self._device.master: 0.0}
         due: list[tuple[float, int, int, bytes]] = []   # (time, seq, fd, frame)
         seq = 0
         wire_free = 0.0
         while not self._stop.is_set():
             now = time.monotonic()
             wait = 0.05 if not due else max(0.0, due[0][0] - now - _SPIN_S)
+            if any(buffers.values()):
+                wait = min(wait, STALE_PART_S)
             ready, _, _ = select.select([self._master.master, self._device.master,
                                          self._wake_r], [], [], wait)
             if self._wake_r in ready:
                 break
             now = time.monotonic()
             for fd in (self._master.master, self._device.master):
+                if buffers[fd] and now - started[fd] > STALE_PART_S:
+                    buffers[fd] = b""   # an incomplete frame the silence has ended
+                    self.garbled += 1
                 if fd not in ready:
                     continue
                 try:
+                    if not buffers[fd]:
+                        started[fd] = now
                     buffers[fd] += os.read(fd, 4096)
                 except OSError:
                     continue
@@ -157,6 +177,7 @@ class EmulatedLine:
                     if size == 0 or len(data) < size:
                         break
                     frame, buffers[fd] = data[:size], data[size:]
+                    started[fd] = now
                     out = self._route(fd, frame, now)
                     if out is None:
                         continue
