@@ -42,8 +42,8 @@ def test_hils_own_backends_and_emulators_are_entry_points_of_the_hil_distributio
 
 def test_a_fake_backend_registered_as_an_entry_point_is_found_by_its_url_scheme(
         entry_points: RegisterEntryPoint) -> None:
-    with pytest.raises(ConfigError, match=r"'devices.rudder.url' must be one of feetech, s7, "
-                                          r"got 'lag'"):
+    with pytest.raises(ConfigError, match=r"'devices.rudder.url' must be one of feetech, "
+                                          r"modbus\+rtu, modbus\+tcp, s7, got 'lag'"):
         registry.open_device("lag://angle_rad", "rudder")
     _register_fakes(entry_points)
     device = registry.open_device("lag://angle_rad?tau=0.05", "rudder")
@@ -90,10 +90,12 @@ def test_hil_check_validates_faults_against_a_fake_emulators_kinds(
 
 
 def test_an_unknown_emulator_model_is_a_config_error_listing_the_known_ones() -> None:
-    with pytest.raises(ConfigError, match=r"'devices.rudder.url' must be one of sm150, v90, "
+    with pytest.raises(ConfigError, match=r"'devices.rudder.url' must be one of modbus-line, "
+                                          r"s7-modbus, sm150, sm150-modbus, v90, v90-modbus, "
                                           r"got 'sm15'"):
         registry.open_device("emu://sm15", "rudder")
-    with pytest.raises(ConfigError, match=r"'devices.rudder.url' must be one of sm150, v90"):
+    with pytest.raises(ConfigError, match=r"'devices.rudder.url' must be one of .*sm150, "
+                                          r"sm150-modbus, v90, v90-modbus"):
         load_faults(["rudder:silent@t=1"], [], {"rudder": "emu://sm15"})
 
 
