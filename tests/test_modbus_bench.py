@@ -70,7 +70,7 @@ def test_sigkill_of_hil_run_leaves_the_v90_to_its_telegram_monitoring(tmp_path: 
                                 "--no-figures", "--duration", "60", "--set",
                                 f"devices.propeller.url={url}"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               cwd=ROOT)
+                               cwd=ROOT, start_new_session=True)
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and process.poll() is None:
@@ -82,8 +82,9 @@ def test_sigkill_of_hil_run_leaves_the_v90_to_its_telegram_monitoring(tmp_path: 
         events = read_events(out / "events.jsonl")
         pids = next(e for e in events if e["kind"] == "started")["pids"]
         running = drive.call("snapshot")
-        for pid in (process.pid, *pids.values()):   # the whole PC side dies at once
-            os.kill(pid, signal.SIGKILL)
+        # the whole PC side dies at once (one signal to its process group: no process of it
+        # lives on to command the safe state)
+        os.killpg(process.pid, signal.SIGKILL)
         killed = time.monotonic()
         process.communicate(timeout=10)
         budget = running["monitoring_s"] + running["ramp_down_s"] * abs(
@@ -97,8 +98,10 @@ def test_sigkill_of_hil_run_leaves_the_v90_to_its_telegram_monitoring(tmp_path: 
             time.sleep(0.01)   # polling the drive, with a deadline
         assert standstill_at is not None, snap
         assert snap["fault_code"] == 1910 and snap["telegram_timeouts"] == 1
-        # within p2040 plus the ramp, with a margin for the polling and a loaded machine
-        assert standstill_at - killed <= budget + 0.3, (standstill_at - killed, budget)
+        # within p2040 plus the ramp, plus the speed loop's lag (3 time constants of 50 ms)
+        # and a margin for the polling and a loaded machine
+        assert standstill_at - killed <= budget + 3 * 0.05 + 0.3, (standstill_at - killed,
+                                                                   budget)
         assert not [p for p in pids.values() if _alive(p)]
     finally:
         if process.poll() is None:
