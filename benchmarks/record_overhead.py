@@ -1,9 +1,11 @@
-"""What writing ticks.csv costs a faster-than-real-time run.
+"""What writing the tick table costs a faster-than-real-time run, as CSV and as Parquet.
 
 Runs the paper's scenario (shortened) with no recorder (the baseline, measured in the same run),
-with the in-process TickWriter and with the BackgroundTickWriter (formatting in a child
-process), interleaved, several times each; prints ticks/s p50/p99 over the repeats, the cost of
-recording per tick and the ratio of each run's wall time to the baseline's.
+with the CSV writers (``TickWriter`` in this process, ``BackgroundTickWriter`` formatting in a
+child process) and the Parquet writers (``ParquetTickWriter`` in this process,
+``BackgroundParquetWriter`` in a child), interleaved, several times each; prints ticks/s
+p50/p99 over the repeats, the cost of recording per tick, the ratio of each run's wall time to
+the baseline's and the size of the table (a child writer's start-up is in its wall time).
 
     python benchmarks/record_overhead.py [--duration S] [--repeats N]
 """
@@ -11,32 +13,48 @@ recording per tick and the ratio of each run's wall time to the baseline's.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from hil.config.loader import load_config
+from hil.data.parquet_ticks import BackgroundParquetWriter, ParquetTickWriter
 from hil.data.record import BackgroundTickWriter, TickWriter
-from hil.sim.loop import TICK_COLUMNS, simulate
+from hil.sim.loop import COLUMN_UNITS, TICK_COLUMNS, simulate
 from hil.sim.run import CsvRecorder
 
 PAPER = Path(__file__).resolve().parents[1] / "bench_configs" / "sil_paper.yaml"
 
+WRITERS: dict[str, Callable[[Path], Any]] = {
+    "TickWriter": lambda out: TickWriter(out / "ticks.csv", TICK_COLUMNS),
+    "BackgroundTickWriter": lambda out: BackgroundTickWriter(out / "ticks.csv", TICK_COLUMNS),
+    "ParquetTickWriter": lambda out: ParquetTickWriter(out / "ticks.parquet", TICK_COLUMNS,
+                                                       COLUMN_UNITS),
+    "BackgroundParquetWriter": lambda out: BackgroundParquetWriter(
+        out / "ticks.parquet", TICK_COLUMNS, COLUMN_UNITS),
+}
 
-def one_run(mode: str, duration_s: float, out: Path) -> float:
-    """Wall time [s] of one run, the tick table closed (every row on disk) included."""
+
+def one_run(mode: str, duration_s: float, out: Path) -> tuple[float, int]:
+    """Wall time [s] of one run, the tick table closed (every row on disk) included, and the
+    table's size [bytes]."""
     scenario = dataclasses.replace(load_config(PAPER).scenario, duration_s=duration_s)
+    for old in out.iterdir():
+        old.unlink()
     started = time.perf_counter()
     if mode == "none":
         simulate(scenario)
     else:
-        cls = TickWriter if mode == "TickWriter" else BackgroundTickWriter
-        with cls(out / f"{mode}.csv", TICK_COLUMNS) as writer:
+        with contextlib.closing(WRITERS[mode](out)) as writer:
             simulate(scenario, CsvRecorder(writer))
-    return time.perf_counter() - started
+    wall = time.perf_counter() - started
+    return wall, sum(f.stat().st_size for f in out.iterdir())
 
 
 def main() -> None:
@@ -45,25 +63,28 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     ticks = round(args.duration * 1000)
-    modes = ("none", "TickWriter", "BackgroundTickWriter")
+    modes = ("none", *WRITERS)
     walls: dict[str, list[float]] = {m: [] for m in modes}
+    sizes: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(args.repeats):
             for mode in modes:
-                walls[mode].append(one_run(mode, args.duration, Path(tmp)))
+                seconds, sizes[mode] = one_run(mode, args.duration, Path(tmp))
+                walls[mode].append(seconds)
     base = np.array(walls["none"])
     print(f"{ticks} ticks of {len(TICK_COLUMNS)} columns, {args.repeats} repeats each")
     # ticks/s at the median and at the 99th percentile of wall time (the slow end)
-    print(f"{'recorder':<22}{'ticks/s p50':>12}{'p99':>10}{'us/tick rec':>13}{'ratio p50':>11}"
-          f"{'p99':>7}")
+    print(f"{'recorder':<25}{'ticks/s p50':>12}{'p99':>10}{'us/tick rec':>13}{'ratio p50':>11}"
+          f"{'p99':>7}{'MB':>8}{'B/tick':>8}")
     for mode in modes:
         wall = np.array(walls[mode])
         rate = ticks / wall
         ratio = wall / base
         extra_us = (np.median(wall) - np.median(base)) / ticks * 1e6
-        print(f"{mode:<22}{np.percentile(rate, 50):>12,.0f}{np.percentile(rate, 1):>10,.0f}"
+        print(f"{mode:<25}{np.percentile(rate, 50):>12,.0f}{np.percentile(rate, 1):>10,.0f}"
               f"{extra_us:>13.1f}{np.percentile(ratio, 50):>11.2f}"
-              f"{np.percentile(ratio, 99):>7.2f}")
+              f"{np.percentile(ratio, 99):>7.2f}{sizes[mode] / 1e6:>8.2f}"
+              f"{sizes[mode] / ticks:>8.0f}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The ``hil`` command line: run, compare, check, report, emulate, probe.
+"""The ``hil`` command line: run, compare, check, report, export, emulate, probe, sweep.
 
 Every command that takes a CONFIG accepts ``--set KEY=VALUE`` (repeatable). A mistake the user
 can make ends as one sentence on stderr and the error's exit code (config 2, device 3, safety
@@ -278,18 +278,23 @@ def scenario_line(config: Config) -> str:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """``hil report``: redraw the figures of a run directory, or the overlaid figures of a
-    comparison directory, from its files; a run directory without ``metrics.json`` (its
-    process was killed) gets one rebuilt from its ticks, with status ``lost``."""
+    comparison directory, or the figures of a campaign, from its files; a run directory
+    without ``metrics.json`` (its process was killed) gets one rebuilt from its ticks, with
+    status ``lost``."""
     from hil.data.rebuild import rebuild_metrics
     from hil.data.report import redraw
-    from hil.data.rundir import METRICS_FILE, TICKS_FILE
+    from hil.data.rundir import METRICS_FILE, TICKS_FILE, TICKS_PARQUET, ticks_path
     from hil.sim.compare import COMPARISON_FILE, redraw_comparison
 
     run_dir = Path(args.run_dir)
     written: list[Path] = []
     if (run_dir / COMPARISON_FILE).is_file():
         written += redraw_comparison(run_dir)  # one run's own: hil report RUN_DIR/NAME
-    elif (run_dir / TICKS_FILE).is_file():
+    elif (run_dir / "campaign.json").is_file():  # hil sweep's: one point's is under points/
+        from hil.campaign.sweep import redraw as redraw_campaign
+
+        written += redraw_campaign(run_dir)
+    elif ticks_path(run_dir).is_file():
         if not (run_dir / METRICS_FILE).is_file():  # its hil process was killed
             metrics = rebuild_metrics(run_dir)
             print(f"{run_dir / METRICS_FILE}: rebuilt from the ticks on disk "
@@ -299,10 +304,25 @@ def cmd_report(args: argparse.Namespace) -> int:
         if bench_figures is not None:
             written += bench_figures.draw_bench_figures(run_dir)
     else:
-        raise ConfigError("RUN_DIR", f"a run directory holding {TICKS_FILE} or "
+        raise ConfigError("RUN_DIR", f"a run directory holding {TICKS_PARQUET}, {TICKS_FILE} or "
                           f"{COMPARISON_FILE}", str(run_dir))
     for path in written:
         print(path)
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """``hil export RUN_DIR --csv``: write ``ticks.csv`` from a run's ``ticks.parquet``."""
+    from hil.data.parquet_ticks import export_csv
+    from hil.data.rundir import TICKS_PARQUET
+
+    run_dir = Path(args.run_dir)
+    if not (run_dir / TICKS_PARQUET).is_file():
+        raise ConfigError("RUN_DIR", f"a run directory holding {TICKS_PARQUET}", str(run_dir))
+    try:
+        print(export_csv(run_dir))
+    except (OSError, ValueError) as err:  # unreadable, or not Parquet (ArrowInvalid)
+        raise HilError(f"cannot export {run_dir / TICKS_PARQUET}: {err}") from None
     return 0
 
 
@@ -413,6 +433,12 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("run_dir", metavar="RUN_DIR", help="a run or comparison directory")
     report.set_defaults(handler=cmd_report)
 
+    export = sub.add_parser("export", help="write a run's tick table in another format")
+    export.add_argument("run_dir", metavar="RUN_DIR", help="a run directory")
+    export.add_argument("--csv", action="store_true", required=True,
+                        help="write ticks.csv beside ticks.parquet")
+    export.set_defaults(handler=cmd_export)
+
     emulate = sub.add_parser("emulate", help="serve the config's emu:// devices until Ctrl-C")
     _add_config(emulate)
     emulate.add_argument("--only", metavar="NAME", help="only this device")
@@ -422,6 +448,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(probe)
     probe.add_argument("--only", metavar="NAME", help="only this device")
     probe.set_defaults(handler=cmd_probe)
+
+    from hil.campaign.command import add_sweep_parser
+
+    add_sweep_parser(sub, _add_config)
     return parser
 
 

@@ -121,6 +121,10 @@ LATENESS = "lateness_us"
 BENCH_FIELDS = (SPEED_SETPOINT, SPEED_ACTUAL, ANGLE_SETPOINT, ANGLE_ACTUAL, LATENESS)
 """The bench's fields of a row, after the simulation's."""
 
+MEASURED = tuple(f"{name}_meas" for name in VEHICLE)
+"""The vehicle state as the sensors measured it (``x_meas`` ... ``r_meas``, units of
+:data:`VEHICLE`; :data:`plant.sensors.MEASURED`)."""
+
 UNITS: dict[str, str] = {
     "tick": "1", "t": "s", "x": "m", "y": "m", "psi": "rad", "u": "m/s", "v": "m/s",
     "r": "rad/s", "w": "m", "w_dot": "m/s", "x_F": "m", "y_F": "m", "psi_F": "rad",
@@ -140,7 +144,13 @@ column is in us."""
 # -- the records ----------------------------------------------------------------------------------
 
 SIM_ROW = Layout(CLOCK + VEHICLE + GUIDANCE + INPUTS + DISTURBANCE + ESTIMATES + FILTERS, UNITS)
-"""One tick of a simulation, as recorded in ``ticks.csv``."""
+"""One tick of a simulation, as recorded in its tick table (``ticks.parquet``)."""
+
+MEASURED_ROW = SIM_ROW + Layout(MEASURED, {m: UNITS[v] for m, v in zip(MEASURED, VEHICLE,
+                                                                        strict=True)})
+"""One tick of a simulation whose sensors are modelled (:mod:`plant.sensors`): the
+:data:`SIM_ROW` (its vehicle state the true one) and then the state as measured,
+``x_meas`` ... ``r_meas`` (:data:`MEASURED`)."""
 
 VEHICLE_STATE = Layout(VEHICLE, UNITS)
 """The vehicle state tuple (:data:`plant.params.State`): x, y [m], psi [rad], u, v [m/s],

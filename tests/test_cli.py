@@ -49,11 +49,10 @@ def wait_for(condition: object, timeout: float, what: str) -> None:
         time.sleep(0.02)  # polling a condition with a deadline
 
 
-def data_rows(path: Path) -> int:
-    if not path.exists():
-        return 0
-    with open(path, encoding="ascii") as f:
-        return max(0, sum(1 for _ in f) - 1)
+def first_row_group(path: Path) -> bool:
+    """Whether the writer of ``path`` (a ticks.parquet) has written a row group: more than
+    the 4-byte magic number it opens the file with."""
+    return path.exists() and path.stat().st_size > 4
 
 
 # -- hil run / hil report ------------------------------------------------------------------
@@ -71,11 +70,11 @@ def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_run_writes_a_complete_run_directory(short_run: Path) -> None:
     names = {p.name for p in short_run.iterdir()}
-    assert {"config.yaml", "ticks.csv", "metrics.json", "events.jsonl", *BASELINE_FIGURES} <= names
-    assert "fig6_estimates.png" not in names
-    columns = read_ticks(short_run / "ticks.csv")
-    header = (short_run / "ticks.csv").read_text(encoding="ascii").split("\n", 1)[0].split(",")
-    assert set(REQUIRED_COLUMNS) <= set(header)
+    assert {"config.yaml", "ticks.parquet", "metrics.json", "events.jsonl",
+            *BASELINE_FIGURES} <= names
+    assert "fig6_estimates.png" not in names and "ticks.csv" not in names  # csv: an export
+    columns = read_ticks(short_run / "ticks.parquet")
+    assert set(REQUIRED_COLUMNS) <= set(columns)
     ticks = columns["tick"]
     assert len(ticks) == 2000  # 2 s at 1 kHz
     assert (ticks == range(2000)).all()
@@ -111,7 +110,7 @@ def test_report_of_something_else_is_a_config_error(tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "'RUN_DIR'" in err and "ticks.csv" in err and str(tmp_path) in err
+    assert "'RUN_DIR'" in err and "ticks.parquet" in err and str(tmp_path) in err
 
 
 def test_an_unwritable_out_dir_is_one_sentence(tmp_path: Path,
@@ -220,7 +219,7 @@ def test_a_stopped_run_closes_its_files(tmp_path: Path, signum: int, code: int,
     out = tmp_path / "run"
     proc = hil("run", str(PAPER), "--out", str(out), "--no-figures")
     try:
-        wait_for(lambda: data_rows(out / "ticks.csv") > 0, 30, "the first ticks on disk")
+        wait_for(lambda: first_row_group(out / "ticks.parquet"), 30, "the first ticks on disk")
         proc.send_signal(signum)
         stdout, stderr = proc.communicate(timeout=30)
     finally:
@@ -231,7 +230,7 @@ def test_a_stopped_run_closes_its_files(tmp_path: Path, signum: int, code: int,
     assert stderr.strip().splitlines()[-1] == f"hil: {said}" and "Traceback" not in stderr
     metrics = read_json(out / "metrics.json")
     assert metrics["status"] == "interrupted"
-    ticks = read_ticks(out / "ticks.csv")["tick"]
+    ticks = read_ticks(out / "ticks.parquet")["tick"]
     assert 0 < len(ticks) < 200_000 and metrics["ticks"] == len(ticks)
     assert (ticks == range(len(ticks))).all()
     assert read_events(out / "events.jsonl")[-1]["kind"] == "interrupted"

@@ -487,13 +487,13 @@ def audit_run(run_dir: str | Path, horizon_s: float = WATCH_HORIZON_S) -> RunAud
     which files are missing, and for each ``fault_injected`` event the first later event (within
     ``horizon_s`` [s]) that reveals it: ``fault_detected``, a ``device_error`` of its device,
     an overrun warning for a stalled tick, or the run's stop."""
-    from hil.data.rundir import EVENTS_FILE, TICKS_FILE, read_events, read_metrics, read_ticks
+    from hil.data.rundir import EVENTS_FILE, read_events, read_metrics, read_ticks, ticks_path
 
     run = Path(run_dir)
     missing = [name for name in RUN_FILES if not (run / name).is_file()]
     metrics = read_metrics(run)
-    ticks = ([int(tick) for tick in read_ticks(run / TICKS_FILE)["tick"]]
-             if (run / TICKS_FILE).is_file() else [])
+    ticks = ([int(tick) for tick in read_ticks(ticks_path(run))["tick"]]
+             if ticks_path(run).is_file() else [])
     contiguous = ticks == list(range(len(ticks)))
     expected = int(metrics.get("ticks", ticks[-1] + 1 if ticks else 0))
     gaps = sum(max(0, b - a - 1) for a, b in zip(ticks, ticks[1:], strict=False))

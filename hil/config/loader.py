@@ -34,6 +34,7 @@ from hil.errors import ConfigError
 SECTIONS: dict[str, type | tuple[str, str] | None] = {
     "bench": ("hil.bench.settings", "BenchSettings"),
     "actuators": ("plant.actuators", "ActuatorSpec"),
+    "campaign": ("hil.campaign.spec", "CampaignSpec"),
 }
 """Top-level sections beyond the scenario, by name: a dataclass to build the section into,
 a lazily imported ("module", "Class"), or None to keep the mapping as it is. Another module

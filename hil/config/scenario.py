@@ -19,6 +19,7 @@ from controller.spec import (
 from plant.disturbances import DisturbanceSpec
 from plant.params import InitialState, InputLimits, VehicleParams
 from plant.paths import CircleSpec, LineSpec, PathSpec, SinusoidSpec, WaypointsSpec
+from plant.sensors import SensorSpec
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,8 @@ class PlantSpec:
         "doc": "initial state and path parameter"})
     disturbance: DisturbanceSpec = field(default_factory=DisturbanceSpec, metadata={
         "doc": "lumped disturbance acting on the plant"})
+    sensors: SensorSpec = field(default_factory=SensorSpec, metadata={
+        "doc": "noise, delay and update rate of what the controller measures"})
 
 
 @dataclass(frozen=True)
@@ -64,6 +67,6 @@ class Scenario:
 __all__ = [
     "BacksteppingGains", "CircleSpec", "ControllerSpec", "DisturbanceSpec", "InitialState",
     "InputLimits", "LineSpec", "MetricsSpec", "ModelScale", "PathSpec", "PlantSpec",
-    "ProposedGains", "Scenario", "SinusoidSpec", "SlidingModeGains", "VehicleParams",
+    "ProposedGains", "Scenario", "SensorSpec", "SinusoidSpec", "SlidingModeGains", "VehicleParams",
     "WaypointsSpec",
 ]

@@ -22,7 +22,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from hil.data.rundir import CONFIG_FILE, TICKS_FILE, read_config, read_ticks
+from hil.data.rundir import CONFIG_FILE, read_config, read_ticks, ticks_path
 from hil.tick import ANGLE_ACTUAL, ANGLE_SETPOINT, SPEED_ACTUAL, SPEED_SETPOINT
 
 DEVICE_COLUMNS = (SPEED_SETPOINT, SPEED_ACTUAL, ANGLE_SETPOINT, ANGLE_ACTUAL)
@@ -175,7 +175,7 @@ def draw_bench_figures(run_dir: str | Path) -> list[Path]:
     """Draw Figures 13-15 of the bench run in ``run_dir`` from its ``ticks.csv`` into PNGs
     beside it; returns their paths (none when the run has no device columns or no ticks)."""
     run_dir = Path(run_dir)
-    ticks = read_ticks(run_dir / TICKS_FILE)
+    ticks = read_ticks(ticks_path(run_dir))
     if not has_device_columns(ticks) or not len(ticks[DEVICE_COLUMNS[0]]):
         return []
     limits = read_limits(run_dir / CONFIG_FILE)

@@ -2,7 +2,7 @@
 
 A run cut short by Ctrl-C or an error still writes ``metrics.json`` (:func:`sim_metrics` gives
 it the MSEs over what ran); a run whose ``hil`` process was killed (``kill -9``, a power cut)
-leaves ``config.yaml``, ``ticks.csv`` and ``events.jsonl`` but no ``metrics.json``:
+leaves ``config.yaml``, its tick table and ``events.jsonl`` but no ``metrics.json``:
 :func:`rebuild_metrics` writes it from those files with status ``lost``.
 """
 
@@ -18,10 +18,10 @@ from hil.data.rundir import (
     CONFIG_FILE,
     EVENTS_FILE,
     METRICS_FILE,
-    TICKS_FILE,
     RunStatus,
     read_events,
     read_ticks,
+    ticks_path,
 )
 
 LOST = RunStatus.LOST
@@ -51,7 +51,7 @@ def rebuild_metrics(run_dir: str | Path) -> dict[str, Any]:
 
     run_dir = Path(run_dir)
     config = load_config(run_dir / CONFIG_FILE)
-    ticks = read_ticks(run_dir / TICKS_FILE)
+    ticks = read_ticks(ticks_path(run_dir))
     events = read_events(run_dir / EVENTS_FILE) if (run_dir / EVENTS_FILE).exists() else []
     started = next((e for e in events if e.get("kind") in ("started", "start")), {})
     if config.has_devices:

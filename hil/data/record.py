@@ -37,7 +37,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Self
 
-from hil.data.rundir import CONFIG_FILE, EVENTS_FILE, METRICS_FILE, TICKS_FILE
+from hil.data.rundir import CONFIG_FILE, EVENTS_FILE, METRICS_FILE, TICKS_FILE, TICKS_PARQUET
 from hil.data.rundir import count_rows as count_rows  # the readers, where callers used to look
 from hil.data.rundir import read_events as read_events
 from hil.data.rundir import read_json as read_json
@@ -329,16 +329,28 @@ class RunRecorder(_Closing):
 
     ``tick(row)`` and ``event(...)`` during the run; ``finish(metrics)`` at the end writes
     ``metrics.json`` and closes the files (``close()`` alone closes without metrics).
-    ``background=True`` formats the tick table in a child process (fast simulations).
+    ``background=True`` formats the tick table in a child process (fast simulations). Given the
+    columns' ``units``, the table is ``ticks.parquet`` (:mod:`hil.data.parquet_ticks`: row groups
+    every 0.25 s at most, the config and the status in its metadata), else ``ticks.csv``.
     """
 
     def __init__(self, run_dir: str | Path, columns: Sequence[str],
-                 flush_interval_s: float = FLUSH_INTERVAL_S, background: bool = False) -> None:
+                 flush_interval_s: float = FLUSH_INTERVAL_S, background: bool = False,
+                 units: Mapping[str, str] | None = None) -> None:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        writer = BackgroundTickWriter if background else TickWriter
-        self.ticks: TickWriter | BackgroundTickWriter = writer(
-            self.run_dir / TICKS_FILE, columns, flush_interval_s)
+        self.ticks: Any
+        if units is not None:
+            from hil.data import parquet_ticks
+
+            parquet = (parquet_ticks.BackgroundParquetWriter if background
+                       else parquet_ticks.ParquetTickWriter)
+            self.ticks = parquet(self.run_dir / TICKS_PARQUET, columns, units,
+                                 flush_interval_s=min(flush_interval_s,
+                                                      parquet_ticks.FLUSH_INTERVAL_S))
+        else:
+            writer = BackgroundTickWriter if background else TickWriter
+            self.ticks = writer(self.run_dir / TICKS_FILE, columns, flush_interval_s)
         self.events = EventLog(self.run_dir / EVENTS_FILE)
         self.tick = self.ticks.write
         self.event = self.events.event
@@ -348,18 +360,28 @@ class RunRecorder(_Closing):
         return self.ticks.columns
 
     def write_config(self, yaml_text: str) -> None:
-        """Write the resolved configuration as ``config.yaml``."""
+        """Write the resolved configuration as ``config.yaml`` (and into a Parquet table's
+        metadata)."""
         (self.run_dir / CONFIG_FILE).write_text(yaml_text, encoding="utf-8")
+        if hasattr(self.ticks, "set_config"):
+            self.ticks.set_config(yaml_text)
 
     def finish(self, metrics: Mapping[str, Any]) -> None:
         """Close the tick table and the event log, then write ``metrics.json``."""
-        self.close()
+        self.close(metrics.get("status"))
         write_json(self.run_dir / METRICS_FILE, metrics)
 
-    def close(self) -> None:
+    def close_ticks(self, status: str | None = None) -> None:
+        """Close the tick table (a Parquet one records ``status``); idempotent."""
+        if status is not None and hasattr(self.ticks, "set_config"):
+            self.ticks.close(str(status))
+        else:
+            self.ticks.close()
+
+    def close(self, status: str | None = None) -> None:
         """Flush and close the files; idempotent."""
         try:
-            self.ticks.close()
+            self.close_ticks(status)
         finally:
             self.events.close()
 

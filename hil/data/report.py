@@ -30,7 +30,7 @@ import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 
-from hil.data.rundir import TICKS_FILE, read_config, read_metrics, read_ticks  # noqa: E402
+from hil.data.rundir import read_config, read_metrics, read_ticks, ticks_path  # noqa: E402
 
 MAX_POINTS = 3000
 """Points per curve after envelope reduction (about two per pixel column of a figure)."""
@@ -121,7 +121,7 @@ def load_run(run_dir: str | Path, label: str | None = None) -> RunData:
     metrics = read_metrics(run_dir)
     config = read_config(run_dir)
     name = label or str(metrics.get("controller") or run_dir.name)
-    return RunData(name, read_ticks(run_dir / TICKS_FILE), metrics, config)
+    return RunData(name, read_ticks(ticks_path(run_dir)), metrics, config)
 
 
 def find_limits(config: Mapping[str, Any]) -> dict[str, float]:

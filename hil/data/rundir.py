@@ -18,6 +18,9 @@ if TYPE_CHECKING:
     import numpy as np
 
 TICKS_FILE = "ticks.csv"
+TICKS_PARQUET = "ticks.parquet"
+"""The tick table of a run recorded with its units (:mod:`hil.data.parquet_ticks`; every
+simulation); ``ticks.csv`` is then an export (``hil export RUN_DIR --csv``)."""
 EVENTS_FILE = "events.jsonl"
 METRICS_FILE = "metrics.json"
 CONFIG_FILE = "config.yaml"
@@ -63,13 +66,24 @@ def run_status(text: object) -> str:
         return text
 
 
+def ticks_path(run_dir: str | Path) -> Path:
+    """The tick table of ``run_dir``: its ``ticks.parquet``, else its ``ticks.csv``."""
+    parquet = Path(run_dir) / TICKS_PARQUET
+    return parquet if parquet.is_file() else Path(run_dir) / TICKS_FILE
+
+
 def read_ticks(path: str | Path) -> dict[str, np.ndarray]:
     """The columns of a ``ticks.csv`` as float arrays, by header name. A last line cut short
     (the writer was killed mid-row: no final newline) is left out; a run that ended before its
-    first tick gives empty columns."""
+    first tick gives empty columns. A ``ticks.parquet`` is read by
+    :func:`hil.data.parquet_ticks.read_parquet_ticks`."""
     import numpy as np
 
     path = Path(path)
+    if path.suffix == ".parquet":
+        from hil.data.parquet_ticks import read_parquet_ticks
+
+        return read_parquet_ticks(path)[0]
     with open(path, encoding="ascii") as f:
         header = f.readline().strip().split(",")
         lines = f.readlines()
@@ -84,7 +98,12 @@ def read_ticks(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def count_rows(path: str | Path) -> int:
-    """How many complete data rows a ``ticks.csv`` holds (a line cut short does not count)."""
+    """How many complete data rows a ``ticks.csv`` holds (a line cut short does not count), or
+    how many ticks a finished ``ticks.parquet`` holds."""
+    if Path(path).suffix == ".parquet":
+        from hil.data.parquet_ticks import count_parquet_rows
+
+        return count_parquet_rows(path)
     complete = 0
     with open(path, "rb") as f:
         while chunk := f.read(1 << 20):

@@ -1,14 +1,18 @@
 """The faster-than-real-time simulation of a :class:`hil.config.scenario.Scenario` (no file I/O).
 
 ``simulate`` builds plant, path, disturbance and controller, then runs
-``n = round(duration_s * rate_hz)`` ticks: at each tick t_k = k dt the controller reads the exact
-state, the disturbance is evaluated at (t_k, u, v, r), the tick is recorded, and the plant is
-advanced by one RK4 step of dt with the applied inputs and disturbance held.
+``n = round(duration_s * rate_hz)`` ticks: at each tick t_k = k dt the controller reads the
+state as the sensors measure it (:mod:`plant.sensors`: the exact state unless
+``plant.sensors`` adds noise, delay or a slower update; then the measured state is recorded
+beside the true one, :data:`hil.tick.MEASURED_ROW`), the disturbance is evaluated at the true
+(t_k, u, v, r), the tick is recorded, and the plant is advanced by one RK4 step of dt with the
+applied inputs and disturbance held. The metrics are of the true state.
 """
 
 from __future__ import annotations
 
 import math
+import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -21,11 +25,12 @@ from controller.base import ControlOutput
 from controller.metrics import MetricValue, compute_metrics
 from hil.config.scenario import Scenario
 from hil.data.rundir import RunStatus
-from hil.tick import SIM_ROW, VEHICLE_STATE, pack_sim_row, sim_row
+from hil.tick import MEASURED_ROW, SIM_ROW, VEHICLE_STATE, Layout, pack_sim_row, sim_row
 from plant.disturbances import Disturbance3, build_disturbance
 from plant.model import Coefficients, rk4_step
 from plant.params import State
 from plant.paths import build_path
+from plant.sensors import MEASURED, Sensors
 
 TICK_COLUMNS: tuple[str, ...] = SIM_ROW.names
 """Ordered column names of one tick row (:data:`hil.tick.SIM_ROW`)."""
@@ -36,14 +41,36 @@ COLUMN_UNITS: dict[str, str] = SIM_ROW.units
 tick_row = sim_row
 """One tick as floats in :data:`TICK_COLUMNS` order (:func:`hil.tick.sim_row`)."""
 
+MEASURED_COLUMNS: tuple[str, ...] = MEASURED
+"""The measured state's columns, after :data:`TICK_COLUMNS` when the sensors are modelled."""
+MEASURED_UNITS: dict[str, str] = {name: MEASURED_ROW.units[name] for name in MEASURED}
+"""SI unit of each column of :data:`MEASURED_COLUMNS` (that of the true channel)."""
+
 
 class Recorder(Protocol):
     """Receives every tick of a run (e.g. a CSV writer calling :func:`tick_row`)."""
 
     def record(self, tick: int, t: float, state: State, out: ControlOutput,
-               d: Disturbance3) -> None:
-        """Store tick ``tick`` at time ``t`` [s]; ``out`` is reused, copy what you keep."""
+               d: Disturbance3, measured: State | None = None) -> None:
+        """Store tick ``tick`` at time ``t`` [s]; ``out`` is reused, copy what you keep;
+        ``measured`` is the sensors' state when they are modelled (else None)."""
         ...
+
+
+def row_of(scenario: Scenario) -> Layout:
+    """The tick row of ``scenario``: :data:`hil.tick.SIM_ROW`, or
+    :data:`hil.tick.MEASURED_ROW` when its sensors are modelled."""
+    return SIM_ROW if scenario.plant.sensors.exact else MEASURED_ROW
+
+
+def columns_of(scenario: Scenario) -> tuple[str, ...]:
+    """The tick table's columns for ``scenario`` (:func:`row_of`)."""
+    return row_of(scenario).names
+
+
+def units_of(scenario: Scenario) -> dict[str, str]:
+    """The SI unit of each column of :func:`columns_of` ``(scenario)``."""
+    return row_of(scenario).units
 
 
 @dataclass
@@ -83,10 +110,15 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
     initial = scenario.plant.initial
     state: State = initial.state()
     controller.reset(0.0, state, initial.w0)
+    sensors = None if scenario.plant.sensors.exact else Sensors(scenario.plant.sensors, dt, state)
+    columns = columns_of(scenario)
 
-    data = np.empty((n, len(SIM_ROW)))
+    data = np.empty((n, len(columns)))
     pack_row = pack_sim_row  # in place, ~3x faster than data[k] = row
-    row_bytes = 8 * len(SIM_ROW)
+    pack_measured = struct.Struct(f"{len(MEASURED)}d").pack_into
+    row_bytes = 8 * len(columns)
+    measured_at = 8 * len(SIM_ROW)
+    measured: State | None = None
     raw = data.data.cast("B")  # the array's own bytes, C order
     i_u, i_v, i_r = VEHICLE_STATE.indices(("u", "v", "r"))
     step, advance = controller.step, rk4_step
@@ -96,14 +128,21 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
     for k in range(n):
         t = k * dt
         try:
-            out = step(t, state)
+            if sensors is not None:
+                measured = sensors.measure(k, state)
+            out = step(t, state if measured is None else measured)
             d = disturbance(t, state[i_u], state[i_v], state[i_r])
         except (ArithmeticError, ValueError):  # math domain/overflow: the state blew up
             ticks = k
             break
         pack_row(raw, k * row_bytes, k, t, state, out, d)
+        if measured is not None:
+            pack_measured(raw, k * row_bytes + measured_at, *measured)
         if recorder is not None:
-            recorder.record(k, t, state, out, d)
+            if measured is None:
+                recorder.record(k, t, state, out, d)
+            else:
+                recorder.record(k, t, state, out, d, measured)
         try:
             state = advance(coeffs, state, out.tau_u, out.tau_r, d, dt)
         except (ArithmeticError, ValueError):
@@ -120,9 +159,24 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
     data = data[:ticks]
     if progress is not None:
         progress(1.0)
-    result = SimResult(scenario, data, {}, status, elapsed)
+    result = SimResult(scenario, data, {}, status, elapsed, columns)
     window = (scenario.metrics.window_start_s, scenario.metrics.window_end_s)
+    series = result if sensors is None else true_errors(result)
     result.metrics = {"controller": spec.name, "status": status, "ticks": result.ticks,
                       "duration_s": result.ticks * dt, "rate_hz": spec.rate_hz,
-                      **compute_metrics(result, scenario.limits, window, dt)}
+                      **compute_metrics(series, scenario.limits, window, dt)}
     return result
+
+
+def true_errors(result: SimResult) -> dict[str, np.ndarray]:
+    """The columns of ``result`` with the path-frame errors x_e, y_e [m], e_psi and psi_e
+    [rad] of the true state (the recorded ones are the controller's, from the measured state),
+    relative to the same path point (x_F, y_F, psi_F) and desired heading psi_d."""
+    columns = {name: result[name] for name in result.columns}
+    c, s = np.cos(columns["psi_F"]), np.sin(columns["psi_F"])
+    dx, dy = columns["x"] - columns["x_F"], columns["y"] - columns["y_F"]
+    columns["x_e"] = c * dx + s * dy
+    columns["y_e"] = -s * dx + c * dy
+    columns["e_psi"] = np.angle(np.exp(1j * (columns["psi"] - columns["psi_F"])))
+    columns["psi_e"] = np.angle(np.exp(1j * (columns["psi"] - columns["psi_d"])))
+    return columns

@@ -1,8 +1,7 @@
 """Run one scenario without devices (faster than real time) into a run directory.
 
 Glue between :func:`hil.sim.loop.simulate` and the writers of :mod:`hil.data.record`: every tick
-goes to
-``ticks.csv`` while the run goes on; ``events.jsonl`` gets ``start`` and ``end`` (or
+goes to ``ticks.parquet`` while the run goes on; ``events.jsonl`` gets ``start`` and ``end`` (or
 ``interrupted`` / ``error``); ``metrics.json`` is written even when the run is cut short.
 """
 
@@ -21,22 +20,25 @@ from hil.config.scenario import Scenario
 from hil.data.rebuild import sim_metrics
 from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter
 from hil.data.rundir import RunStatus, count_rows, read_ticks
-from hil.sim.loop import SimResult, simulate
-from hil.tick import SIM_ROW, sim_row
+from hil.sim.loop import SimResult, columns_of, simulate, units_of
+from hil.tick import sim_row
 from plant.disturbances import Disturbance3
 from plant.params import State
 
 
 class CsvRecorder:
-    """:class:`hil.sim.loop.Recorder` that appends each tick to a :class:`TickWriter`."""
+    """:class:`hil.sim.loop.Recorder` that appends each tick to a tick table's writer (CSV or
+    Parquet: anything with ``write(row)``)."""
 
-    def __init__(self, writer: TickWriter | BackgroundTickWriter) -> None:
+    def __init__(self, writer: TickWriter | BackgroundTickWriter | Any) -> None:
         self._write = writer.write
 
     def record(self, tick: int, t: float, state: State, out: ControlOutput,
-               d: Disturbance3) -> None:
-        """Write tick ``tick`` (time ``t`` [s]) as one row of :data:`hil.tick.SIM_ROW`."""
-        self._write(sim_row(tick, t, state, out, d))
+               d: Disturbance3, measured: State | None = None) -> None:
+        """Write tick ``tick`` (time ``t`` [s]) as one row of :data:`hil.tick.SIM_ROW` (then
+        the ``measured`` state, when the sensors are modelled: :data:`hil.tick.MEASURED_ROW`)."""
+        row = sim_row(tick, t, state, out, d)
+        self._write(row if measured is None else row + measured)
 
 
 def with_scenario(config: Config, scenario: Scenario) -> Config:
@@ -45,15 +47,19 @@ def with_scenario(config: Config, scenario: Scenario) -> Config:
 
 
 def run_to_dir(config: Config, run_dir: str | Path,
-               progress: Callable[[float], None] | None = None) -> SimResult:
-    """Simulate ``config.scenario`` and write the complete run directory ``run_dir``.
+               progress: Callable[[float], None] | None = None,
+               background: bool = True) -> SimResult:
+    """Simulate ``config.scenario`` and write the complete run directory ``run_dir``, its tick
+    table as ``ticks.parquet`` (written by a child process that finishes the file even when
+    this one is killed; ``background=False``: in this process, for a campaign's points).
 
     ``progress(fraction)`` is called as the run advances. On Ctrl-C (or any exception) the
     files written so far are closed, ``metrics.json`` says ``status: interrupted`` (or
     ``error``) and the exception propagates.
     """
     scenario = config.scenario
-    recorder = RunRecorder(run_dir, SIM_ROW.names, background=True)
+    recorder = RunRecorder(run_dir, columns_of(scenario), background=background,
+                           units=units_of(scenario))
     recorder.write_config(to_yaml(config))
     rate_hz = scenario.controller.rate_hz
     recorder.event("start", 0, 0.0, controller=scenario.controller.name,
@@ -78,7 +84,7 @@ def _finish_cut_short(recorder: RunRecorder, scenario: Scenario, status: RunStat
                       err: BaseException) -> None:
     """Close the files of a run that did not finish and say why in events and metrics."""
     with contextlib.suppress(OSError, ValueError):
-        recorder.ticks.close()
+        recorder.close_ticks(status)
     ticks = count_rows(recorder.ticks.path)  # the file is the truth, whatever was cut short
     t = max(ticks - 1, 0) / scenario.controller.rate_hz
     detail = {} if isinstance(err, KeyboardInterrupt) else {"error": repr(err)}

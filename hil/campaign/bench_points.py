@@ -1,0 +1,84 @@
+"""A campaign on the bench: a config with ``devices:`` runs its points one after the other, in
+real time, on the one bench (no parallelism).
+
+Each point is a whole ``hil run`` of the bench (:func:`hil.bench.runner.run_bench`) into the
+point's directory: the devices are opened, the run goes, and its orderly end puts the actuators
+in their safe state (propeller to zero through the drive's OFF ramp, rudder to centre) before
+the next point opens them again. A point that ends ``faulted`` (a device fault or a safety
+stop) stops the campaign with :class:`BenchCampaignStopped`; Ctrl-C stops the running point as
+``hil run`` does and ends the campaign (the point is unfinished and runs again on resume).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import uuid
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+from hil.campaign.point_run import (
+    COMPLETED,
+    ERROR,
+    FAULTED,
+    PART,
+    POINT_FILE,
+    point_config_data,
+    point_dir,
+    read_row,
+)
+from hil.campaign.points import Point
+from hil.config.loader import check_devices, resolve
+from hil.data.record import METRICS_FILE, read_json, write_json
+from hil.errors import ConfigError, DeviceError
+
+EXIT_INTERRUPTED = 130
+
+
+class BenchCampaignStopped(DeviceError):
+    """A bench campaign stopped at a point whose run ended on a device fault or safety stop."""
+
+
+def run_bench_points(base: Mapping[str, Any], file: str, points: Sequence[Point],
+                     out_dir: Path, on_done: Callable[[dict[str, Any]], None]) -> None:
+    """Run ``points`` on the bench one after the other; ``on_done(row)`` after each."""
+    from hil.bench.runner import run_bench
+
+    for point in points:
+        final = point_dir(out_dir, point)
+        where = final.with_name(f"{final.name}{PART}{os.getpid()}-{uuid.uuid4().hex[:8]}")
+        where.mkdir(parents=True)
+        write_json(where / POINT_FILE, point.to_data())
+        error = ""
+        try:
+            config = resolve(point_config_data(base, point), file)
+            check_devices(config)
+        except ConfigError as err:
+            code, error = err.exit_code, str(err.with_file(file) if not err.file else err)
+            write_json(where / METRICS_FILE, {"status": ERROR, "error": error})
+        else:
+            code = run_bench(config, SimpleNamespace(out=str(where), no_live=True,
+                                                     no_figures=True, fault=[], duration=None))
+        if code == EXIT_INTERRUPTED:
+            raise KeyboardInterrupt
+        metrics = read_json(where / METRICS_FILE)
+        status = str(metrics.get("status", ERROR))
+        if code != 0 and status == COMPLETED:
+            status = ERROR
+        error = error or str(metrics.get("reason") or metrics.get("error") or "")
+        write_json(where / POINT_FILE, {**point.to_data(), "status": status, "error": error,
+                                        "host": socket.gethostname(), "pid": os.getpid()})
+        if final.exists():
+            shutil.rmtree(final)
+        where.rename(final)
+        row = read_row(final)
+        assert row is not None
+        on_done(row)
+        if status == FAULTED:
+            why = error or "a device fault"
+            raise BenchCampaignStopped(
+                f"point {point.name} of the bench campaign ended faulted ({why}); the campaign "
+                "stops there with the actuators safe (hil sweep again resumes it)")

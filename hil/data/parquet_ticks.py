@@ -1,0 +1,335 @@
+"""``ticks.parquet``: a run's tick table as columns (pyarrow), one float64 column per field.
+
+Each column's unit and meaning are in its field's metadata (``unit``, ``doc``); the run's
+resolved config is in the file's metadata at ``hil.config`` and its end state at
+``hil.status`` (written when the table is closed). Rows are written in row groups, one every
+``flush_interval_s`` of wall time (0.25 s), so memory stays bounded and the file grows as the
+run goes.
+
+A Parquet file is only readable once its footer is written, so :class:`BackgroundParquetWriter`
+keeps the file in a child process (``python -m hil.data.parquet_ticks``) that ignores Ctrl-C and
+writes the footer when its pipe closes: when the run's own process is killed (``kill -9``) the
+child still finishes the file, with ``hil.status: unfinished``, and only the rows the run had
+not yet sent are lost (at most ``flush_interval_s`` of ticks). :class:`ParquetTickWriter` writes
+in this process (a campaign's points, which rerun when killed).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import signal
+import struct
+import subprocess
+import sys
+import time
+from array import array
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
+
+TICKS_PARQUET = "ticks.parquet"
+TICKS_CSV = "ticks.csv"
+
+FLUSH_INTERVAL_S = 0.25
+"""Longest wall time between two row groups (and two sends to the child) [s]."""
+
+WRITER_OPTIONS: dict[str, object] = {
+    "compression": "lz4", "use_dictionary": False, "use_byte_stream_split": True}
+"""How the columns are encoded: byte-stream split (each float's bytes grouped by position,
+which compresses where a signal varies slowly) and LZ4: ~200 bytes per tick of the simulation's
+39 columns (312 raw, ~580 as CSV) at ~1.5 us per tick."""
+
+CONFIG_KEY = "hil.config"
+STATUS_KEY = "hil.status"
+UNFINISHED = "unfinished"
+"""The status of a table whose run never closed it (its process was killed)."""
+
+CHILD_TIMEOUT_S = 60.0
+"""How long closing a :class:`BackgroundParquetWriter` may wait for its child [s]."""
+
+_CHECK_EVERY = 64
+"""Rows between two looks at the clock."""
+
+_FRAME = struct.Struct("<cI")
+"""A frame to the child: kind (b"H" header JSON, b"R" float64 rows, b"C" the config's YAML,
+b"T" trailer JSON) and the payload's length [bytes]."""
+
+_CHUNK_BYTES = 1 << 20
+_PIPE_SIZE_BYTES = 1 << 20
+
+DOCS: dict[str, str] = {
+    "tick": "control tick number, from 0, contiguous", "t": "time of the tick",
+    "x": "vehicle position x (earth frame)", "y": "vehicle position y (earth frame)",
+    "psi": "heading", "u": "surge velocity (body frame)", "v": "sway velocity (body frame)",
+    "r": "yaw rate", "w": "path parameter of the virtual target", "w_dot": "its rate (Eq. 8)",
+    "x_F": "virtual target on the path, x", "y_F": "virtual target on the path, y",
+    "psi_F": "path tangent angle at the target (Eq. 3)", "kappa": "path curvature at the target",
+    "x_e": "along-track error (path frame)", "y_e": "cross-track error (path frame)",
+    "psi_e": "heading error psi - psi_d", "e_psi": "heading error psi - psi_F",
+    "psi_d": "LOS desired heading (Eq. 5)", "beta": "sideslip angle atan2(v, u)",
+    "u_d": "desired surge velocity", "r_d": "virtual yaw rate (Eq. 8)",
+    "r_d_dot": "its derivative", "tau_u_cmd": "surge force demanded (before saturation)",
+    "tau_r_cmd": "yaw moment demanded (before saturation)", "tau_u": "surge force applied",
+    "tau_r": "yaw moment applied", "d_u": "true lumped surge disturbance",
+    "d_v": "true lumped sway disturbance", "d_r": "true lumped yaw disturbance",
+    "d_u_hat": "ESO estimate of d_u", "d_v_hat": "ESO estimate of d_v",
+    "d_r_hat": "ESO estimate of d_r", "beta_c": "command-filter output for beta (Eq. 10)",
+    "beta_c_dot": "its derivative", "r_c": "command-filter output for r_d",
+    "r_c_dot": "its derivative", "chi_u": "surge auxiliary saturation compensator state",
+    "chi_r": "yaw auxiliary saturation compensator state",
+    "x_meas": "x as the sensors measured it", "y_meas": "y as the sensors measured it",
+    "psi_meas": "psi as the sensors measured it", "u_meas": "u as the sensors measured it",
+    "v_meas": "v as the sensors measured it", "r_meas": "r as the sensors measured it",
+    "speed_sp_rad_s": "propeller speed setpoint sent to the drive",
+    "speed_rad_s": "propeller speed the drive reported",
+    "angle_sp_rad": "rudder angle setpoint sent to the servo",
+    "angle_rad": "rudder angle the servo reported", "lateness_us": "how late the tick woke",
+}
+"""What each known column means (docs/run-directory.md has them with their units)."""
+
+
+def schema(columns: Sequence[str], units: Mapping[str, str],
+           metadata: Mapping[str, str] | None = None) -> pa.Schema:
+    """The float64 schema of a tick table: each field with its ``unit`` and ``doc``."""
+    fields = [pa.field(name, pa.float64(), metadata={
+        "unit": units.get(name, ""),
+        "doc": DOCS.get(name, "exchange latency of a device" if name.endswith("_latency_us")
+                        else "")}) for name in columns]
+    return pa.schema(fields, metadata=dict(metadata or {}))
+
+
+class ParquetTickWriter:
+    """Writes ``ticks.parquet`` in this process: ``write(row)`` buffers one tick (floats in
+    column order); a row group goes to the file every ``flush_interval_s`` [s] of wall time, on
+    :meth:`flush` and on :meth:`close`, which writes the footer with the run's ``status``."""
+
+    def __init__(self, path: str | Path, columns: Sequence[str], units: Mapping[str, str],
+                 config_yaml: str = "", flush_interval_s: float = FLUSH_INTERVAL_S) -> None:
+        self.path = Path(path)
+        self.columns = tuple(columns)
+        if not self.columns or len(set(self.columns)) != len(self.columns):
+            raise ValueError(f"a tick table needs distinct column names, got {self.columns}")
+        self.flush_interval_s = flush_interval_s
+        self.rows_written = 0
+        self._width = len(self.columns)
+        self._schema = schema(self.columns, units)
+        self._config = config_yaml
+        self._writer: pq.ParquetWriter | None = pq.ParquetWriter(
+            self.path, self._schema, **WRITER_OPTIONS)
+        self._buffer = array("d")
+        self._rows = 0
+        self._last_flush = time.monotonic()
+
+    def set_config(self, config_yaml: str) -> None:
+        """The run's resolved config, for the file's metadata (written with the footer)."""
+        self._config = config_yaml
+
+    def write(self, row: Sequence[float]) -> None:
+        """Buffer one tick's values, in column order."""
+        if len(row) != self._width:
+            raise ValueError(f"a tick row has {len(row)} values for {self._width} columns")
+        self._buffer.extend(row)
+        self._rows += 1
+        if self._rows % _CHECK_EVERY == 0 and (
+                time.monotonic() - self._last_flush >= self.flush_interval_s):
+            self.flush()
+
+    def write_bytes(self, data: bytes) -> None:
+        """Buffer whole rows given as native float64 bytes (what the child receives)."""
+        self._buffer.frombytes(data)
+        self._rows = len(self._buffer) // self._width
+        if time.monotonic() - self._last_flush >= self.flush_interval_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the buffered rows as one row group."""
+        if self._writer is None:
+            return
+        if self._buffer:
+            values = np.frombuffer(self._buffer, dtype=np.float64).reshape(-1, self._width)
+            table = pa.Table.from_arrays([pa.array(values[:, i]) for i in range(self._width)],
+                                         schema=self._schema)
+            self._writer.write_table(table, row_group_size=len(values))
+            self.rows_written += len(values)
+            self._buffer = array("d")
+            self._rows = 0
+        self._last_flush = time.monotonic()
+
+    def close(self, status: str = UNFINISHED) -> None:
+        """Write the last row group and the footer (with ``hil.status: status``); idempotent."""
+        writer = self._writer
+        if writer is None:
+            return
+        try:
+            self.flush()
+            writer.add_key_value_metadata({CONFIG_KEY: self._config, STATUS_KEY: status})
+        finally:
+            self._writer = None
+            writer.close()
+
+
+class BackgroundParquetWriter:
+    """A :class:`ParquetTickWriter` in a child process; this process packs each row into a
+    float64 buffer and sends it every ``flush_interval_s`` [s] (or 1 MB). :meth:`close` sends
+    the ``status`` and waits for the child to finish the file."""
+
+    def __init__(self, path: str | Path, columns: Sequence[str], units: Mapping[str, str],
+                 config_yaml: str = "", flush_interval_s: float = FLUSH_INTERVAL_S) -> None:
+        self.path = Path(path)
+        self.columns = tuple(columns)
+        self.flush_interval_s = flush_interval_s
+        self.rows_written = 0
+        self._width = len(self.columns)
+        self._buffer = array("d")
+        self._rows = 0
+        self._child: subprocess.Popen[bytes] | None = subprocess.Popen(
+            [sys.executable, "-m", "hil.data.parquet_ticks", str(self.path)],
+            stdin=subprocess.PIPE, close_fds=True)
+        if self._child.stdin is not None and hasattr(fcntl, "F_SETPIPE_SZ"):
+            with contextlib.suppress(OSError):
+                fcntl.fcntl(self._child.stdin.fileno(), fcntl.F_SETPIPE_SZ, _PIPE_SIZE_BYTES)
+        self._send(b"H", json.dumps({"columns": self.columns, "units": dict(units),
+                                     "config": config_yaml,
+                                     "flush_interval_s": flush_interval_s}).encode())
+        self._last_flush = time.monotonic()
+
+    def set_config(self, config_yaml: str) -> None:
+        """The run's resolved config, for the file's metadata."""
+        self._send(b"C", config_yaml.encode())
+
+    def _send(self, kind: bytes, payload: bytes) -> None:
+        child = self._child
+        if child is None or child.stdin is None:
+            raise OSError(f"the writer of {self.path} is closed")
+        try:
+            child.stdin.write(_FRAME.pack(kind, len(payload)) + payload)
+            child.stdin.flush()
+        except BrokenPipeError:
+            raise OSError(f"the writer of {self.path} exited (code {child.poll()})") from None
+
+    def write(self, row: Sequence[float]) -> None:
+        """Buffer one tick's values, in column order."""
+        if len(row) != self._width:
+            raise ValueError(f"a tick row has {len(row)} values for {self._width} columns")
+        self._buffer.extend(row)
+        self._rows += 1
+        if len(self._buffer) * 8 >= _CHUNK_BYTES or (self._rows % _CHECK_EVERY == 0 and (
+                time.monotonic() - self._last_flush >= self.flush_interval_s)):
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the buffered rows to the child."""
+        if self._buffer and self._child is not None:
+            self._send(b"R", self._buffer.tobytes())
+            self.rows_written += self._rows
+            self._buffer, self._rows = array("d"), 0
+        self._last_flush = time.monotonic()
+
+    def close(self, status: str = UNFINISHED) -> None:
+        """Send the rest and ``status``, close the pipe, wait for the file; idempotent."""
+        child = self._child
+        if child is None:
+            return
+        try:
+            self.flush()
+            self._send(b"T", json.dumps({"status": status}).encode())
+        finally:
+            self._child = None
+            if child.stdin is not None:
+                with contextlib.suppress(OSError):
+                    child.stdin.close()
+            try:
+                code = child.wait(CHILD_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+                raise OSError(f"the writer of {self.path} did not finish within "
+                              f"{CHILD_TIMEOUT_S:g} s") from None
+        if code != 0:
+            raise OSError(f"the writer of {self.path} failed (exit code {code})")
+
+
+def _read_exactly(stream: IO[bytes], n: int) -> bytes:
+    chunks, left = [], n
+    while left:
+        chunk = stream.read(left)
+        if not chunk:
+            break
+        chunks.append(chunk)
+        left -= len(chunk)
+    return b"".join(chunks)
+
+
+def _child(path: str) -> None:
+    """Entry point of :class:`BackgroundParquetWriter`'s child: frames on stdin, the file at
+    ``path``; the footer when the pipe closes, whatever closed it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when the table ends
+    stdin = os.fdopen(0, "rb", buffering=1 << 20)
+    writer: ParquetTickWriter | None = None
+    status = UNFINISHED
+    width_bytes = 8
+    pending = b""
+    try:
+        while True:
+            head = _read_exactly(stdin, _FRAME.size)
+            if len(head) < _FRAME.size:
+                break
+            kind, length = _FRAME.unpack(head)
+            payload = _read_exactly(stdin, length)
+            if len(payload) < length and kind != b"R":  # the parent died mid-frame
+                break
+            if kind == b"H":
+                header = json.loads(payload)
+                writer = ParquetTickWriter(path, header["columns"], header["units"],
+                                           header["config"], header["flush_interval_s"])
+                width_bytes = 8 * len(writer.columns)
+            elif kind == b"R" and writer is not None:
+                data = pending + payload
+                whole = len(data) - len(data) % width_bytes
+                pending = data[whole:]
+                writer.write_bytes(data[:whole])
+            elif kind == b"C" and writer is not None:
+                writer.set_config(payload.decode())
+            elif kind == b"T":
+                status = json.loads(payload)["status"]
+    finally:
+        if writer is not None:
+            writer.close(status)
+
+
+def read_parquet_ticks(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, str],
+                                                  dict[str, str]]:
+    """The columns of a ``ticks.parquet`` by name, each column's unit, and the file's metadata
+    (``hil.config``, ``hil.status``)."""
+    table = pq.read_table(path)
+    columns = {name: table.column(name).to_numpy() for name in table.column_names}
+    units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in table.schema}
+    meta = {k.decode(): v.decode() for k, v in (pq.read_metadata(path).metadata or {}).items()
+            if not k.startswith(b"ARROW:")}
+    return columns, units, meta
+
+
+def count_parquet_rows(path: str | Path) -> int:
+    """How many ticks a finished ``ticks.parquet`` holds (from its footer)."""
+    return int(pq.read_metadata(path).num_rows)
+
+
+def export_csv(run_dir: str | Path) -> Path:
+    """Write ``ticks.csv`` beside the ``ticks.parquet`` of ``run_dir``; returns its path."""
+    run_dir = Path(run_dir)
+    table = pq.read_table(run_dir / TICKS_PARQUET)
+    out = run_dir / TICKS_CSV
+    pa_csv.write_csv(table, out, pa_csv.WriteOptions(quoting_header="none"))
+    return out
+
+
+if __name__ == "__main__":
+    _child(sys.argv[1])

@@ -1,0 +1,220 @@
+"""ticks.parquet: round trip of every column with its unit and meaning, row groups bounded in
+wall time, and a writer whose run is killed with SIGKILL still leaving a readable file."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from hil.cli import main
+from hil.data.parquet_ticks import (
+    DOCS,
+    STATUS_KEY,
+    UNFINISHED,
+    BackgroundParquetWriter,
+    ParquetTickWriter,
+    export_csv,
+    read_parquet_ticks,
+)
+from hil.data.report import read_ticks
+from hil.sim.loop import COLUMN_UNITS, MEASURED_COLUMNS, MEASURED_UNITS, TICK_COLUMNS
+
+COLUMNS = TICK_COLUMNS + MEASURED_COLUMNS
+UNITS = {**COLUMN_UNITS, **MEASURED_UNITS}
+
+
+def _rows(n: int, seed: int = 0) -> np.ndarray:
+    rows = np.random.default_rng(seed).standard_normal((n, len(COLUMNS)))
+    rows[:, 0] = np.arange(n)
+    rows[n // 2, 5] = np.nan  # a value a tick did not have
+    return rows
+
+
+@pytest.mark.parametrize("cls", [ParquetTickWriter, BackgroundParquetWriter])
+def test_every_column_round_trips_with_its_unit_and_meaning(
+        tmp_path: Path, cls: type[ParquetTickWriter] | type[BackgroundParquetWriter]) -> None:
+    rows = _rows(5000)
+    path = tmp_path / "ticks.parquet"
+    writer = cls(path, COLUMNS, UNITS, "name: test\n")
+    for row in rows:
+        writer.write(tuple(row))
+    writer.close("completed")
+    columns, units, meta = read_parquet_ticks(path)
+    assert list(columns) == list(COLUMNS)
+    for i, name in enumerate(COLUMNS):
+        assert np.array_equal(columns[name], rows[:, i], equal_nan=True), name
+    assert units == UNITS
+    schema = pq.read_schema(path)
+    assert all(schema.field(name).metadata[b"doc"] == DOCS[name].encode() for name in COLUMNS)
+    assert all(DOCS[name] for name in COLUMNS)
+    assert meta["hil.config"] == "name: test\n" and meta[STATUS_KEY] == "completed"
+
+
+def test_row_groups_are_bounded_in_wall_time(tmp_path: Path) -> None:
+    path = tmp_path / "ticks.parquet"
+    interval = 0.05
+    writer = ParquetTickWriter(path, ("tick", "t"), {"tick": "1", "t": "s"},
+                               flush_interval_s=interval)
+    started = time.monotonic()
+    n = 0
+    while (now := time.monotonic()) - started < 1.0:  # 1 s of wall time, t = when written
+        writer.write((float(n), now))
+        n += 1
+    writer.close("completed")
+    file = pq.ParquetFile(path)
+    assert file.metadata.num_rows == n
+    spans = [float(np.ptp(file.read_row_group(i).column("t").to_numpy()))
+             for i in range(file.metadata.num_row_groups - 1)]  # the last one is cut short
+    assert len(spans) >= 5
+    assert np.percentile(spans, 90) <= 2 * interval, spans  # margin for a loaded machine
+
+
+def test_bad_rows_are_refused(tmp_path: Path) -> None:
+    writer = ParquetTickWriter(tmp_path / "t.parquet", ("a", "b"), {"a": "m", "b": "s"})
+    with pytest.raises(ValueError, match="3 values for 2 columns"):
+        writer.write((1.0, 2.0, 3.0))
+    writer.close()
+    with pytest.raises(ValueError, match="distinct column names"):
+        ParquetTickWriter(tmp_path / "u.parquet", ("a", "a"), {})
+
+
+def _when_finished(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str], dict[str, str]]:
+    """``read_parquet_ticks(path)`` once the orphaned writer has finished the file (it does
+    when its pipe closes)."""
+    deadline = time.monotonic() + 30
+    while True:
+        try:
+            return read_parquet_ticks(path)
+        except (OSError, pa.ArrowException):
+            assert time.monotonic() < deadline, "the writer never finished the file"
+            time.sleep(0.05)  # polling the file with a deadline
+
+
+KILLED_RUN = textwrap.dedent("""
+    import sys, time
+    from hil.data.parquet_ticks import BackgroundParquetWriter
+    writer = BackgroundParquetWriter(sys.argv[1], ("tick", "t"), {"tick": "1", "t": "s"})
+    started = time.monotonic()
+    k = 0
+    while True:  # 2000 ticks per second of wall time, forever
+        t = time.monotonic() - started
+        if t * 2000 > k:
+            writer.write((float(k), t))
+            if k % 200 == 0:
+                print(k, t, flush=True)
+            k += 1
+""")
+
+
+@pytest.mark.timeout(60)
+def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path) -> None:
+    path = tmp_path / "ticks.parquet"
+    run = subprocess.Popen([sys.executable, "-c", KILLED_RUN, str(path)],
+                           stdout=subprocess.PIPE, text=True)
+    assert run.stdout is not None
+    try:
+        last = (0, 0.0)
+        while last[1] < 1.5:  # 1.5 s of ticks, then kill -9 the run (not its writer)
+            line = run.stdout.readline()
+            assert line, "the run ended by itself"
+            k, t = line.split()
+            last = (int(k), float(t))
+        os.kill(run.pid, signal.SIGKILL)
+        run.wait()
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+        run.stdout.close()
+    columns, _, meta = _when_finished(path)
+    ticks = columns["tick"]
+    assert np.array_equal(ticks, np.arange(len(ticks)))  # contiguous from 0
+    assert ticks[-1] >= last[0] - 0.25 * 2000 - 50  # lost at most 0.25 s (+ pacing slack)
+    assert meta[STATUS_KEY] == UNFINISHED
+
+
+def test_csv_export(tmp_path: Path) -> None:
+    rows = _rows(100)
+    writer = ParquetTickWriter(tmp_path / "ticks.parquet", COLUMNS, UNITS)
+    for row in rows:
+        writer.write(tuple(row))
+    writer.close("completed")
+    out = export_csv(tmp_path)
+    text = out.read_text().splitlines()
+    assert text[0].split(",") == list(COLUMNS)
+    back = np.genfromtxt(out, delimiter=",", skip_header=1)
+    assert np.allclose(back, rows, equal_nan=True, rtol=1e-15, atol=0)
+
+
+# -- run directories ---------------------------------------------------------------------------
+
+PAPER = Path(__file__).resolve().parents[1] / "bench_configs" / "sil_paper.yaml"
+FIGURES = ("fig2_path.png", "fig3_errors.png", "fig4_velocities.png", "fig5_inputs.png")
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.usefixtures("matplotlib_fonts_loaded")
+def test_a_run_writes_ticks_parquet_and_exports_and_reports_either(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    assert main(["run", str(PAPER), "--out", str(out), "--duration", "1", "--no-figures"]) == 0
+    assert not (out / "ticks.csv").exists()
+    columns, units, meta = read_parquet_ticks(out / "ticks.parquet")
+    assert list(columns) == list(TICK_COLUMNS) and units == COLUMN_UNITS
+    assert meta["hil.config"] == (out / "config.yaml").read_text()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert meta[STATUS_KEY] == metrics["status"] and len(columns["t"]) == metrics["ticks"]
+    capsys.readouterr()
+    assert main(["export", str(out), "--csv"]) == 0
+    assert capsys.readouterr().out.strip() == str(out / "ticks.csv")
+    exported = read_ticks(out / "ticks.csv")
+    assert all(np.array_equal(exported[k], columns[k]) for k in columns)  # repr: exact
+    (out / "ticks.parquet").unlink()  # a CSV-only run directory still reports
+    assert main(["report", str(out)]) == 0
+    assert all((out / name).is_file() for name in FIGURES)
+    assert main(["export", str(out), "--csv"]) == 2
+    assert "'RUN_DIR' must be a run directory holding ticks.parquet" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.usefixtures("matplotlib_fonts_loaded")
+def test_a_simulation_killed_with_sigkill_reports_from_its_parquet(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    run = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", str(PAPER), "--out",
+                            str(out), "--no-figures"], stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while not ((out / "ticks.parquet").is_file()
+                   and (out / "ticks.parquet").stat().st_size > 100_000):
+            assert time.monotonic() < deadline and run.poll() is None
+            time.sleep(0.05)  # polling the file with a deadline
+        os.kill(run.pid, signal.SIGKILL)
+        run.wait()
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+    columns, _, meta = _when_finished(out / "ticks.parquet")
+    assert meta[STATUS_KEY] == UNFINISHED and "hil.config" in meta
+    ticks = columns["tick"]
+    assert len(ticks) > 1000 and np.array_equal(ticks, np.arange(len(ticks)))
+    assert not (out / "metrics.json").exists()
+    capsys.readouterr()
+    assert main(["report", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "lost" and metrics["ticks"] == len(ticks)
+    assert isinstance(metrics["mse_p"], float)
+    assert all((out / name).is_file() for name in FIGURES)
