@@ -127,3 +127,13 @@ def test_a_campaign_sweeps_noise_with_a_seed_per_point(tmp_path: Path) -> None:
         assert written["plant"]["sensors"]["seed"] == row["seed"]
         assert "campaign" not in written
     assert rows[0]["mse_r"] != rows[2]["mse_r"]  # noise on r changes the run
+
+
+def test_the_measured_columns_are_named_alike_in_plant_and_tick() -> None:
+    from hil import tick
+    from plant import sensors
+
+    assert tick.MEASURED == sensors.MEASURED == MEASURED_COLUMNS
+    assert tick.MEASURED_ROW.names == TICK_COLUMNS + MEASURED_COLUMNS
+    assert [tick.MEASURED_ROW.units[m] for m in tick.MEASURED] == [
+        tick.UNITS[c] for c in CHANNELS]
