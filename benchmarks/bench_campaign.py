@@ -7,7 +7,8 @@ process) and ``workers=2`` (LocalCluster, cluster start-up included), each into 
 directory. Prints each run's wall time, the ratio, and the overhead per point: wall time x
 workers minus the points' own simulation time (``elapsed_s`` in their metrics, which already
 includes recording ticks.csv), per point, against a point's mean time. Both runs' summaries
-must be equal (apart from wall-time columns).
+must be equal (apart from wall-time columns). A pure CPU task's speed-up on a LocalCluster of 2
+workers, measured last, says what the machine's load left to gain.
 
     python benchmarks/bench_campaign.py [--duration S] [--points N]
 """
@@ -42,6 +43,32 @@ def run(duration: float, points: int, workers: int, out: Path) -> tuple[float, l
     return time.perf_counter() - started, result.rows
 
 
+def spin(n: int) -> int:
+    """A pure CPU task: ``n`` iterations of integer arithmetic."""
+    total = 0
+    for i in range(n):
+        total = (total + i * i) % 1_000_003
+    return total
+
+
+def calibrate(tasks: int = 16, n: int = 3_000_000) -> float:
+    """The speed-up a pure CPU task gets from a LocalCluster of 2 workers on this machine now
+    (the ceiling for the campaign's ratio under the same load)."""
+    from distributed import Client, LocalCluster
+
+    started = time.perf_counter()
+    for _ in range(tasks):
+        spin(n)
+    serial = time.perf_counter() - started
+    with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        client.submit(spin, 1).result()  # workers up before the clock starts
+        started = time.perf_counter()
+        client.gather(client.map(spin, [n] * tasks, pure=False))
+        parallel = time.perf_counter() - started
+    return serial / parallel
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=20.0, help="simulated s per point")
@@ -66,7 +93,8 @@ def main() -> None:
         overhead = (walls[workers] * workers - point_s[workers].sum()) / args.points
         print(f"{workers:>8}{walls[workers]:>9.2f}{mean:>14.3f}{overhead:>18.3f}"
               f"{100 * overhead / mean:>12.1f}")
-    print(f"speed-up serial / LocalCluster(2): {walls[1] / walls[2]:.2f}x")
+    print(f"speed-up serial / LocalCluster(2): {walls[1] / walls[2]:.2f}x "
+          f"(a pure CPU task, same machine, same load: {calibrate():.2f}x)")
 
 
 if __name__ == "__main__":
