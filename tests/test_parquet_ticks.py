@@ -140,7 +140,8 @@ def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path) -> Non
     columns, _, meta = _when_finished(path)
     ticks = columns["tick"]
     assert np.array_equal(ticks, np.arange(len(ticks)))  # contiguous from 0
-    assert ticks[-1] >= last[0] - 0.25 * 2000 - 50  # lost at most 0.25 s (+ pacing slack)
+    # lost at most the last 0.25 s of wall time (+ 0.1 s: the clock is read every 64 rows)
+    assert columns["t"][-1] >= last[1] - 0.25 - 0.1, (columns["t"][-1], last)
     assert meta[STATUS_KEY] == UNFINISHED
 
 
