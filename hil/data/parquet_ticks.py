@@ -35,6 +35,8 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
+from hil.data.record import end_writer_child
+
 TICKS_PARQUET = "ticks.parquet"
 TICKS_CSV = "ticks.csv"
 
@@ -51,9 +53,6 @@ CONFIG_KEY = "hil.config"
 STATUS_KEY = "hil.status"
 UNFINISHED = "unfinished"
 """The status of a table whose run never closed it (its process was killed)."""
-
-CHILD_TIMEOUT_S = 60.0
-"""How long closing a :class:`BackgroundParquetWriter` may wait for its child [s]."""
 
 _CHECK_EVERY = 64
 """Rows between two looks at the clock."""
@@ -243,16 +242,7 @@ class BackgroundParquetWriter:
             self._send(b"T", json.dumps({"status": status}).encode())
         finally:
             self._child = None
-            if child.stdin is not None:
-                with contextlib.suppress(OSError):
-                    child.stdin.close()
-            try:
-                code = child.wait(CHILD_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                child.kill()
-                child.wait()
-                raise OSError(f"the writer of {self.path} did not finish within "
-                              f"{CHILD_TIMEOUT_S:g} s") from None
+            code = end_writer_child(child, self.path)
         if code != 0:
             raise OSError(f"the writer of {self.path} failed (exit code {code})")
 

@@ -237,18 +237,24 @@ class BackgroundTickWriter(_Closing):
             self.flush()
         finally:
             self._child = None
-            if child.stdin is not None:
-                with contextlib.suppress(OSError):
-                    child.stdin.close()
-            try:
-                code = child.wait(CHILD_WRITE_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                child.kill()
-                child.wait()
-                raise OSError(f"the writer of {self.path} did not finish within "
-                              f"{CHILD_WRITE_TIMEOUT_S:g} s") from None
+            code = end_writer_child(child, self.path)
         if code != 0:
             raise OSError(f"the writer of {self.path} failed (exit code {code})")
+
+
+def end_writer_child(child: subprocess.Popen[bytes], path: Path) -> int:
+    """Close the pipe to the writer ``child`` of ``path`` and wait for it to finish the file
+    (killed after :data:`CHILD_WRITE_TIMEOUT_S`, then OSError); returns its exit code."""
+    if child.stdin is not None:
+        with contextlib.suppress(OSError):
+            child.stdin.close()
+    try:
+        return child.wait(CHILD_WRITE_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
+        raise OSError(f"the writer of {path} did not finish within "
+                      f"{CHILD_WRITE_TIMEOUT_S:g} s") from None
 
 
 def _child_writer(path: str, width: int) -> None:
