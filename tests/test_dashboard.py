@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 from typing import Any
 
 from rich.console import Console
@@ -35,24 +36,34 @@ def rendered(snapshot: dict[str, Any]) -> str:
 
 
 def test_every_quantity_of_the_snapshot_appears_in_its_display_unit() -> None:
-    text = rendered(SNAPSHOT)
-    s = SNAPSHOT
-    expected = [
-        f"{s['x']:.2f}, {s['y']:.2f}", f"{math.degrees(s['psi']):.1f}",
-        f"{s['u']:.3f} / {s['u_d']:.2f}", f"{s['v']:.3f}",
-        f"{math.degrees(s['r']):.2f} / {math.degrees(s['r_d']):.2f}",
-        f"{s['x_e']:.3f}", f"{s['y_e']:.3f}", f"{math.degrees(s['psi_e']):.2f}",
-        f"{s['u'] - s['u_d']:.3f}",
-        f"{s['speed_sp_rad_s'] * RAD_S_TO_RPM:.0f}", f"{s['speed_rad_s'] * RAD_S_TO_RPM:.0f}",
-        f"{math.degrees(s['angle_sp_rad']):.2f}", f"{math.degrees(s['angle_rad']):.2f}",
-        f"{s['tau_u']:.1f} N", f"{s['tau_r']:.1f} N m", f"{s['tau_u_cmd']:.1f} N",
-        f"{s['tau_r_cmd']:.1f} N m",
-        "overruns", "13/187", "3012", "301/655", "88/251",
-        "propeller", "rudder", "timeout",
-        "elapsed 0:12", "remaining 0:18",
+    """Each value is matched on its own row, right after its label (distinct values, so that
+    a row showing another quantity's value fails)."""
+    s = {**SNAPSHOT, "x_e": 0.0345, "v": 0.012}
+    text = rendered(s)
+    deg, rpm = math.degrees, RAD_S_TO_RPM
+    rows: list[tuple[str, list[str]]] = [
+        ("position x, y [m]", [f"{s['x']:.2f}, {s['y']:.2f}"]),
+        ("heading [deg]", [f"{deg(s['psi']):.1f}"]),
+        ("surge u / u_d [m/s]", [f"{s['u']:.3f} / {s['u_d']:.2f}"]),
+        ("sway v [m/s]", [f"{s['v']:.3f}"]),
+        ("yaw rate r / r_d [deg/s]", [f"{deg(s['r']):.2f} / {deg(s['r_d']):.2f}"]),
+        ("along-track x_e [m]", [f"{s['x_e']:.3f}"]),
+        ("cross-track y_e [m]", [f"{s['y_e']:.3f}"]),
+        ("heading psi_e [deg]", [f"{deg(s['psi_e']):.2f}"]),
+        ("surge u - u_d [m/s]", [f"{s['u'] - s['u_d']:.3f}"]),
+        ("overruns", ["7"]), ("lateness p50/p99 [us]", ["13/187"]),
+        ("lateness max [us]", ["3012"]),
+        ("propeller [rpm]", [f"{s['speed_sp_rad_s'] * rpm:.0f}", f"{s['speed_rad_s'] * rpm:.0f}",
+                             f"{s['tau_u']:.1f} N", f"{s['tau_u_cmd']:.1f} N"]),
+        ("rudder [deg]", [f"{deg(s['angle_sp_rad']):.2f}", f"{deg(s['angle_rad']):.2f}",
+                          f"{s['tau_r']:.1f} N m", f"{s['tau_r_cmd']:.1f} N m"]),
+        ("propeller", ["ok", "301/655", "1200", "0"]),
+        ("rudder", ["timeout", "88/251", "1199", "4", "5", "3", "1"]),
+        ("elapsed", ["0:12", "remaining", "0:18"]),
     ]
-    missing = [item for item in expected if item not in text]
-    assert not missing, f"not on the dashboard: {missing}\n{text}"
+    missing = [(label, cells) for label, cells in rows
+               if not re.search(r"\s+".join(map(re.escape, [label, *cells])) + r"(\s|$)", text)]
+    assert not missing, f"not on its row: {missing}\n{text}"
     for label in ("[m]", "[deg]", "[rpm]", "[us]"):
         assert label in text  # units are shown, not eaten as rich markup
 

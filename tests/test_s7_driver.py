@@ -389,14 +389,25 @@ def test_speed_setpoint_is_clamped_before_the_wire(make_emulator: Any, make_driv
 
 def test_acceleration_limit_bounds_each_step_by_elapsed_time(make_emulator: Any,
                                                              make_drive: Any) -> None:
+    """Each step of the setpoint is max_accel times the time since the previous exchange,
+    bracketed by clock readings around both calls (a host pause widens both bounds alike)."""
     emulator = make_emulator()
-    drive = make_drive(emulator.url, limits={"max_accel_rad_s2": 100.0})
-    t0 = time.monotonic()
+    accel = 100.0
+    drive = make_drive(emulator.url, limits={"max_accel_rad_s2": accel})
     drive.exchange({"speed_rad_s": 300.0})
-    elapsed = time.monotonic() - t0
-    wire = _wire_speed(emulator)
-    assert 0.0 < wire <= 100.0 * (elapsed + 0.5)   # open() set the clock; generous for pauses
-    assert wire < 300.0
+    for _ in range(3):
+        before_prev = time.monotonic()
+        drive.exchange({"speed_rad_s": 300.0})
+        after_prev = time.monotonic()
+        previous = _wire_speed(emulator)
+        time.sleep(0.02)   # lets time pass between two ticks, not synchronisation
+        before = time.monotonic()
+        drive.exchange({"speed_rad_s": 300.0})
+        after = time.monotonic()
+        step = _wire_speed(emulator) - previous
+        assert accel * (before - after_prev) * (1 - 1e-6) <= step
+        assert step <= accel * (after - before_prev) * (1 + 1e-6)
+    assert _wire_speed(emulator) < 300.0
 
 
 # -- configuration (no I/O) -----------------------------------------------------------------------
