@@ -246,7 +246,7 @@ def test_a_stopped_run_closes_its_files(tmp_path: Path, signum: int, code: int,
 
 
 def test_emulate_serves_until_sigterm(tmp_path: Path) -> None:
-    serial = pytest.importorskip("serial")
+    import serial  # a hard dependency: its absence is a failure, not a skip
     config = tmp_path / "emu.yaml"
     config.write_text("devices:\n  rudder:\n    url: emu://sm150\n    emulator: {id: 1}\n")
     proc = hil("emulate", str(config), "--only", "rudder")

@@ -36,7 +36,10 @@ def test_word_round_trips_and_matches_snap7(raw: int, scale: float) -> None:
     block = _block(Tag("x", 1, 4, S7Type.WORD, scale=scale))
     data = bytearray(2)
     util.set_word(data, 0, raw)
-    assert block.encode({"x": block.decode(data)["x"]}) == data
+    assert data == bytes([raw >> 8, raw & 0xFF])   # big-endian unsigned, by definition
+    value = block.decode(data)["x"]
+    assert value == pytest.approx(raw * scale)
+    assert block.encode({"x": value}) == data
 
 
 @given(st.integers(-(2**31), 2**31 - 1), st.sampled_from([1.0, 0.001, 0.5]))
