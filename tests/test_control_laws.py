@@ -189,6 +189,26 @@ def test_esos_see_the_applied_input_not_the_demand() -> None:
         assert (ref.d_hat == pytest.approx(out1.d_u_hat, rel=1e-12)) is agrees
 
 
+def f_v(u: float, v: float, r: float) -> float:
+    """Section 7: modelled sway acceleration, written from Eq. (2) (quadratic term / m_v)."""
+    return -(M_U / M_V) * u * r - (100.0 / M_V) * v - (200.0 / M_V) * v * abs(v)
+
+
+def test_the_sway_observer_uses_the_sway_model() -> None:
+    """d_v_hat is estimated (Figure 6) with g_v = f_v: after one interval it equals a
+    reference observer fed the hand-written f_v, from a reset on (u, v, r) as measured."""
+    s0 = (0.0, 0.0, 0.0, 1.1, -0.2, 0.3)
+    s1 = (0.0, 0.0, 0.0, 1.1, -0.18, 0.3)
+    ctl = proposed_at(s0, 0.0, 0.0, 0.0, 0.0)
+    ctl.step(0.0, s0)
+    out = ctl.step(DT, s1)
+    ref = LinearESO(10.0, DT)
+    ref.reset(-0.2, f_v(1.1, -0.2, 0.3))
+    ref.update(-0.18, f_v(1.1, -0.18, 0.3))
+    assert abs(out.d_v_hat) > 1e-3
+    assert out.d_v_hat == pytest.approx(ref.d_hat, rel=1e-12)
+
+
 # --- the baselines' laws at chosen states -------------------------------------------------------
 
 def test_backstepping_law_and_its_unsaturated_plant_input() -> None:
@@ -199,6 +219,7 @@ def test_backstepping_law_and_its_unsaturated_plant_input() -> None:
     for saturate in (False, True):
         spec = ControllerSpec(name="backstepping", saturate_baselines=saturate)
         ctl = BacksteppingController(spec, P, line(), LIMITS, DT)
+        assert ctl.dt == DT
         out = ctl.step(0.0, state)
         tau_u = M_U * (-20.0 * (u - 1.0) - f_u(u, v, r))
         tau_r = M_R * (out.r_c_dot - 40.0 * (r - out.r_c) - f_r(u, v, r))
@@ -211,13 +232,14 @@ def test_backstepping_law_and_its_unsaturated_plant_input() -> None:
             assert (out.tau_u, out.tau_r) == (out.tau_u_cmd, out.tau_r_cmd)
 
 
-@pytest.mark.parametrize(("u", "r_offset"), [(0.98, 0.01), (0.5, -0.3)])
+@pytest.mark.parametrize(("u", "r_offset"), [(0.98, 0.01), (0.5, -0.3), (1.5, 0.3)])
 def test_sliding_mode_law_inside_and_outside_the_boundary_layer(u: float,
                                                                 r_offset: float) -> None:
     """tau_u = m_u (-f_u - k_u s_u - eta_u sat(s_u / phi_u)) with s_u = u - u_d, the same for
     r with s_r = r - r_c; sat is linear inside |s| < phi = 0.05 and +-1 outside."""
     spec = ControllerSpec(name="sliding_mode")
     ctl = SlidingModeController(spec, P, line(), LIMITS, DT)
+    assert ctl.dt == DT
     state0 = (0.0, 0.0, 0.0, u, 0.0, 0.0)
     ctl.reset(0.0, state0)
     r_c = ctl.output.r_d  # the filter's output at rest
