@@ -26,9 +26,10 @@ CONFIG = ROOT / "bench_configs" / "v90_sm150.yaml"
 HIL = str(Path(sys.executable).with_name("hil"))
 HEARTBEAT_S = 0.2
 # not what these tests are about, and a loaded 2-core host trips them: no overrun storm, a
-# longer device error budget and reply timeout
-LOAD_TOLERANT = ("--set", "bench.overrun_storm=1000000", "--set",
-                 "bench.device_error_budget_s=5", "--set", "bench.reply_timeout_s=0.3")
+# longer device error budget and reply timeouts
+DEVICE_TOLERANT = ("--set", "bench.device_error_budget_s=5", "--set",
+                   "bench.reply_timeout_s=0.3", "--set", "devices.rudder.timeout_margin_s=0.1")
+LOAD_TOLERANT = ("--set", "bench.overrun_storm=1000000", *DEVICE_TOLERANT)
 
 
 @pytest.fixture
@@ -54,17 +55,17 @@ def events(out: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def freeze_child_mid_run(out: Path, child: str, devices: dict[str, EmulatorProcess],
-                         *extra: str) -> tuple[int, str, Path]:
+def freeze_child_mid_run(out: Path, child: str, urls: list[str], *extra: str,
+                         freeze_s: float | None = None) -> tuple[int, str, Path]:
     """:func:`freeze_once`, started again once if the run ended before the freeze (a device
     that did not answer at start-up on a loaded host is not what these tests are about)."""
     try:
-        code, err = freeze_once(out, child, devices, *extra)
+        code, err = freeze_once(out, child, urls, extra, freeze_s)
         return code, err, out
     except EndedEarly as first:
         print(f"retrying once: {first}")
         again = out.with_name(out.name + "-again")
-        code, err = freeze_once(again, child, devices, *extra)
+        code, err = freeze_once(again, child, urls, extra, freeze_s)
         return code, err, again
 
 
@@ -72,15 +73,13 @@ class EndedEarly(Exception):
     """The run ended before the child could be frozen."""
 
 
-def freeze_once(out: Path, child: str, devices: dict[str, EmulatorProcess],
-                *extra: str) -> tuple[int, str]:
-    """Run the bench, SIGSTOP ``child`` once 50 ticks are recorded, and return (exit code,
-    stderr). The child is resumed (SIGCONT) whatever happens, so a failed test leaves no
-    stopped process behind."""
-    urls = [a for n, p in devices.items() for a in ("--set", f"devices.{n}.url={p.url}")]
+def freeze_once(out: Path, child: str, urls: list[str], extra: tuple[str, ...],
+                freeze_s: float | None) -> tuple[int, str]:
+    """Run the bench, SIGSTOP ``child`` once 150 ticks are recorded (for ``freeze_s`` [s],
+    or for good), and return (exit code, stderr). The child is resumed (SIGCONT) whatever
+    happens, so a failed test leaves no stopped process behind."""
     command = [HIL, "run", str(CONFIG), "--out", str(out), "--no-live", "--no-figures",
-               "--duration", "30", "--set", f"bench.heartbeat_timeout_s={HEARTBEAT_S}",
-               "--set", "bench.safe_timeout_s=1", *LOAD_TOLERANT, *urls, *extra]
+               *LOAD_TOLERANT, *urls, *extra]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, cwd=ROOT)
     pid = None
@@ -88,7 +87,7 @@ def freeze_once(out: Path, child: str, devices: dict[str, EmulatorProcess],
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and process.poll() is None:
             ticks = out / "ticks.csv"
-            if ticks.exists() and ticks.read_text().count("\n") > 50:
+            if ticks.exists() and ticks.read_text().count("\n") > 150:
                 break
             time.sleep(0.05)   # polling the run's progress, with a deadline
         if process.poll() is not None:
@@ -96,7 +95,11 @@ def freeze_once(out: Path, child: str, devices: dict[str, EmulatorProcess],
         started = next(e for e in events(out) if e["kind"] == "started")
         pid = started["pids"][child]
         os.kill(pid, signal.SIGSTOP)
-        _, err = process.communicate(timeout=45)
+        if freeze_s is not None:
+            time.sleep(freeze_s)   # the fault itself: how long the child stays frozen
+            os.kill(pid, signal.SIGCONT)
+            pid = None
+        _, err = process.communicate(timeout=60)
         return process.returncode, err.strip()
     finally:
         if pid is not None:
@@ -105,6 +108,14 @@ def freeze_once(out: Path, child: str, devices: dict[str, EmulatorProcess],
         if process.poll() is None:
             process.kill()
             process.communicate()
+
+
+def plain_urls(devices: dict[str, EmulatorProcess]) -> list[str]:
+    return [a for n, p in devices.items() for a in ("--set", f"devices.{n}.url={p.url}")]
+
+
+HUNG = ("--duration", "30", "--set", f"bench.heartbeat_timeout_s={HEARTBEAT_S}",
+        "--set", "bench.safe_timeout_s=1")
 
 
 def assert_safe(devices: dict[str, EmulatorProcess]) -> None:
@@ -117,7 +128,8 @@ def test_a_plant_that_stops_publishing_is_a_stale_state_stop(
         devices: dict[str, EmulatorProcess], tmp_path: Path) -> None:
     """The controller's stale-state check: the plant's state block stops changing for the
     heartbeat timeout, the controller stops the run itself (exit 4) and makes both safe."""
-    code, err, out = freeze_child_mid_run(tmp_path / "plant", "plant", devices)
+    code, err, out = freeze_child_mid_run(tmp_path / "plant", "plant", plain_urls(devices),
+                                          *HUNG)
     assert code == 4, err
     lines = err.splitlines()
     assert len(lines) == 1 and lines[0].startswith(
@@ -138,7 +150,8 @@ def test_a_controller_that_stops_beating_while_alive_is_stopped_by_the_superviso
         devices: dict[str, EmulatorProcess], tmp_path: Path) -> None:
     """The supervisor's heartbeat watch: the controller is alive but frozen; the supervisor
     asks it to stop, then kills it and commands the safe state itself (exit 4)."""
-    code, err, out = freeze_child_mid_run(tmp_path / "controller", "controller", devices)
+    code, err, out = freeze_child_mid_run(tmp_path / "controller", "controller",
+                                          plain_urls(devices), *HUNG)
     assert code == 4, err
     assert err.startswith("faulted: the controller's heartbeat stopped for"), err
     kinds = [e["kind"] for e in events(out)]
@@ -160,3 +173,83 @@ def test_a_controller_that_stops_beating_while_alive_is_stopped_by_the_superviso
         pytest.xfail(f"the supervisor's fallback could not reach the rudder: {failed[0]}")
     assert by_supervisor == {"propeller", "rudder"}
     assert_safe(devices)
+
+
+# -- the clock's watchdogs and the exchange order, on emu:// devices ---------------------------
+
+def hil_run(out: Path, *extra: str) -> tuple[int, str]:
+    done = subprocess.run([HIL, "run", str(CONFIG), "--out", str(out), "--no-live",
+                           "--no-figures", *extra], capture_output=True, text=True,
+                          timeout=90, cwd=ROOT)
+    return done.returncode, done.stderr.strip()
+
+
+@pytest.mark.timeout(120)
+def test_an_overrun_storm_stops_the_run(tmp_path: Path) -> None:
+    """Three stalled ticks within the 1 s window against bench.overrun_storm = 3: the run
+    stops (exit 4) at the third, with the storm as its reason, and both actuators safe."""
+    out = tmp_path / "storm"
+    code, err = hil_run(out, "--duration", "5", "--set", "bench.overrun_storm=3",
+                        *DEVICE_TOLERANT,
+                        "--fault", "controller:stall@tick=100:factor=4",
+                        "--fault", "controller:stall@tick=130:factor=4",
+                        "--fault", "controller:stall@tick=160:factor=4")
+    assert code == 4, err
+    assert err.startswith("faulted: overrun storm: 3 overruns within 1 s at 100 Hz"), err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["overruns"] >= 3
+    assert metrics["ticks"] < 250   # stopped at the storm, not at the 5 s end
+    assert {n for n, o in metrics["safe_state"].items() if o.get("delivered")} == {
+        "propeller", "rudder"}
+    assert any(e["kind"] == "overrun_warning" for e in events(out))
+
+
+@pytest.mark.timeout(120)
+def test_the_plant_catches_up_after_missed_deadlines(tmp_path: Path) -> None:
+    """The plant frozen for 0.15 s (under the 0.5 s stale-state timeout): on resuming it
+    integrates every missed step, so its state jumps by the distance the vehicle covers in
+    the frozen time, and plant time stays locked to wall time."""
+    import numpy as np
+
+    code, err, out = freeze_child_mid_run(tmp_path / "catch-up", "plant", [],
+                                          "--duration", "4", freeze_s=0.15)
+    assert code == 0, err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["plant_overruns"] >= 1
+    data = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)
+    x, y = data["x"], data["y"]
+    step = np.hypot(np.diff(x), np.diff(y))
+    still = step == 0.0
+    # the longest run of ticks without a new state: the freeze (>= 10 ticks of 10 ms)
+    best, start, run_start = 0, 0, 0
+    for i, s in enumerate(still):
+        if not s:
+            run_start = i + 1
+        elif i + 1 - run_start > best:
+            best, start = i + 1 - run_start, run_start
+    assert best >= 10, best
+    # the two ticks after the freeze (the plant may publish once before it has caught up)
+    jump = step[start + best] + step[start + best + 1]
+    speed = float(np.median(step[start + best + 5:start + best + 50]))   # per tick, after
+    # the state moves by the distance of the frozen time plus two ticks; a plant that did
+    # not catch up would move by two plant steps (~4 mm) and lag wall time from then on
+    assert jump == pytest.approx(speed * (best + 2), rel=0.3)
+
+
+@pytest.mark.timeout(120)
+def test_sequential_exchanges_run_the_bench_too(tmp_path: Path) -> None:
+    """bench.parallel_exchange false: the rudder is exchanged after the propeller in the
+    control thread; the run completes with both exchanged every tick."""
+    import numpy as np
+
+    out = tmp_path / "sequential"
+    code, err = hil_run(out, "--duration", "1", "--set", "bench.parallel_exchange=false",
+                        *LOAD_TOLERANT)
+    assert code == 0, err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["ticks"] == 100
+    data = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)
+    assert np.all(np.isfinite(data["propeller_latency_us"]))
+    assert np.all(np.isfinite(data["rudder_latency_us"]))
+    assert np.median(data["propeller_latency_us"]) > 0 and np.median(
+        data["rudder_latency_us"]) > 0
