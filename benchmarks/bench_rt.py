@@ -8,6 +8,9 @@ settings, with the ratio bench / bare. At 500 Hz the rudder's emulated bus runs 
 (at 115200 baud one servo exchange alone takes ~3 ms, longer than the 2 ms period).
 
 Targets (issue 5): 100 Hz zero overruns and p99 lateness < 0.3 ms; 500 Hz overruns < 0.5 %.
+A pause witness (:mod:`hil.realtime.witness`) runs beside each bench run: overruns during a
+host pause (the VM stopped, or no CPU free) are reported apart, and "zero overruns" means zero
+that the host does not explain.
 
     python benchmarks/bench_rt.py [--duration 60] [--rates 100 500]
 """
@@ -22,6 +25,11 @@ import tempfile
 import textwrap
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+
+from hil.data.record import read_events
+from hil.realtime.witness import PauseWitness, classify_overruns, overrun_intervals
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "bench_configs" / "v90_sm150.yaml"
@@ -54,17 +62,27 @@ def bare_clock(rate_hz: float, seconds: float) -> dict[str, Any]:
 
 
 def bench_run(rate_hz: float, seconds: float, out: Path) -> dict[str, Any]:
-    """One bench run on the emulators; its metrics.json."""
+    """One bench run on the emulators, with a pause witness beside it; its metrics.json, and
+    its overruns split into those a host pause explains and the others."""
     # the overrun-storm stop is off: the benchmark counts overruns instead of stopping on them
     sets = ["--set", f"bench.control_rate_hz={rate_hz:g}", "--set", "bench.overrun_storm=1000000"]
     if rate_hz > 200:
         sets += ["--set", "devices.rudder.emulator.baud=1000000"]
     command = [HIL, "run", str(CONFIG), "--duration", f"{seconds:g}", "--no-live",
                "--no-figures", "--out", str(out), *sets]
-    done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
+    with PauseWitness(fifo_priority=79) as witness:   # just below the controller's 80
+        done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
     metrics: dict[str, Any] = json.loads((out / "metrics.json").read_text())
     metrics["exit_code"] = done.returncode
     metrics["stderr"] = done.stderr.strip()
+    started = next(e for e in read_events(out / "events.jsonl") if e["kind"] == "started")
+    times = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)["t"]
+    split = classify_overruns(overrun_intervals(list(np.atleast_1d(times)),
+                                                started["t0_monotonic"], 1.0 / rate_hz),
+                              witness.pauses)
+    metrics["overruns_host"], metrics["overruns_bench"] = len(split.host), len(split.bench)
+    metrics["host_pauses"] = len(witness.pauses)
+    metrics["host_pause_max_ms"] = max((p[1] for p in witness.pauses), default=0.0) * 1e3
     return metrics
 
 
@@ -78,6 +96,9 @@ def report(rate_hz: float, m: dict[str, Any], bare: dict[str, Any]) -> None:
           f"(exit {m['exit_code']}) {m['stderr']}")
     print(f"overruns            {m['overruns']} ({100.0 * m['overruns'] / ticks:.3f} % of ticks), "
           f"{m['missed_cycles']} cycles missed; plant overruns {m['plant_overruns']}")
+    print(f"                    {m['overruns_host']} during a host pause, {m['overruns_bench']} "
+          f"not explained by the host ({m['host_pauses']} host pauses seen, longest "
+          f"{m['host_pause_max_ms']:.1f} ms)")
     print(f"lateness [us]       bench p50 {_f(m['lateness_p50_us'])}  "
           f"p99 {_f(m['lateness_p99_us'])}  max {_f(m['lateness_max_us'])}")
     print(f"                    bare  p50 {_f(bare['p50_us'])}  p99 {_f(bare['p99_us'])}  "

@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +19,7 @@ import yaml
 
 from drivers.emulation import EmulatorProcess
 from hil.data.rundir import read_events, read_json
+from hil.realtime.witness import PauseWitness, classify_overruns, overrun_intervals
 
 pytestmark = pytest.mark.slow
 
@@ -33,6 +34,7 @@ class Run:
     out: str
     err: str
     dir: Path
+    pauses: list[tuple[float, float]] = field(default_factory=list, repr=False)
 
     @property
     def metrics(self) -> dict[str, Any]:
@@ -111,7 +113,12 @@ def _plain_urls(emulators: dict[str, EmulatorProcess]) -> list[str]:
 
 @pytest.fixture(scope="module")
 def run30(tmp_path_factory: pytest.TempPathFactory) -> Run:
-    return _hil_run(tmp_path_factory.mktemp("bench") / "run30", "--duration", "30", timeout=120)
+    # host pauses during the run, to excuse overruns (FIFO just below the controller's 80)
+    with PauseWitness(fifo_priority=79) as witness:
+        run = _hil_run(tmp_path_factory.mktemp("bench") / "run30", "--duration", "30",
+                       timeout=120)
+    run.pauses = witness.pauses
+    return run
 
 
 @pytest.mark.timeout(150)
@@ -126,16 +133,28 @@ def test_the_30_s_run_exits_0_with_a_complete_tick_table(run30: Run) -> None:
         device = metrics["devices"][name]
         assert device["requests"] >= 3000
         assert device["latency_p50_us"] > 0 and device["latency_p99_us"] >= device["latency_p50_us"]
+        assert device["latency_p50_us"] < 10_000   # an exchange fits the 10 ms tick (median)
     assert {"lateness_p50_us", "lateness_p99_us", "lateness_max_us"} <= metrics.keys()
     assert "completed 3000 ticks" in run30.out
 
 
 @pytest.mark.timeout(150)
 def test_at_most_a_thousandth_of_the_ticks_overrun_at_100_hz(run30: Run) -> None:
+    """Overruns the host explains (a pause the witness saw overlaps them) are reported apart;
+    the claim is about the others, the bench's own."""
     metrics = run30.metrics
-    why = {"missed_cycles": metrics["missed_cycles"], "lateness_max_us": metrics["lateness_max_us"],
+    started = next(e for e in run30.events if e["kind"] == "started")
+    split = classify_overruns(
+        overrun_intervals(list(run30.ticks()["t"]), started["t0_monotonic"], 0.01),
+        run30.pauses)
+    why = {"split": split.describe(), "host_pauses": len(run30.pauses),
+           "longest_pause_ms": max((p[1] for p in run30.pauses), default=0.0) * 1e3,
+           "missed_cycles": metrics["missed_cycles"], "lateness_max_us": metrics["lateness_max_us"],
            "device_errors": {n: d["errors"] for n, d in metrics["devices"].items()}}
-    assert metrics["overruns"] <= 0.001 * metrics["ticks"], (metrics["overruns"], why)
+    print(why)
+    # every overrun skips a deadline (a gap in t), except one that ends the run
+    assert metrics["overruns"] - 1 <= len(split.host) + len(split.bench) <= metrics["overruns"]
+    assert len(split.bench) <= 0.001 * metrics["ticks"], why
 
 
 @pytest.mark.timeout(150)

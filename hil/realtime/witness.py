@@ -1,0 +1,144 @@
+"""A pause witness: a small process beside a real-time run that wakes every millisecond and
+records each wake that comes late, i.e. each stretch in which the host ran none of it (the VM
+paused, or every CPU was busy). Overruns of the run that fall in such a stretch are the host's,
+not the bench's: :func:`classify_overruns` tells them apart.
+
+Timestamps are ``time.monotonic()`` (CLOCK_MONOTONIC), comparable across processes. The
+witness sleeps between wakes (it costs a few percent of one core, not a spinning core).
+
+    with PauseWitness() as witness:
+        run_the_bench()
+    pauses = witness.pauses      # [(start [s, monotonic], length [s]), ...]
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from types import TracebackType
+
+MAX_PAUSES = 100_000
+"""The witness keeps at most this many pauses (the first ones)."""
+
+
+def _watch(period_s: float, threshold_s: float, fifo_priority: int | None, stop: Connection,
+           report: Connection) -> None:
+    """The witness's loop: sleep ``period_s``, record a wake later than ``threshold_s``."""
+    if fifo_priority:   # so that other processes' CPU use does not count as a pause; when
+        # not permitted, the witness also reports CPU starvation as pauses
+        with contextlib.suppress(OSError, AttributeError):
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo_priority))
+    pauses: list[tuple[float, float]] = []
+    prev = time.monotonic()
+    while not stop.poll():
+        time.sleep(period_s)
+        now = time.monotonic()
+        if now - prev - period_s > threshold_s and len(pauses) < MAX_PAUSES:
+            pauses.append((prev, now - prev))
+        prev = now
+    report.send(pauses)
+    report.close()
+
+
+class PauseWitness:
+    """Records host pauses longer than ``threshold_s`` [s] beyond its ``period_s`` [s] sleep,
+    from :meth:`start` to :meth:`stop`, in a child process. With ``fifo_priority`` (SCHED_FIFO,
+    when permitted; give it one below the run's) busy CPUs do not stop it: what it then sees
+    is the host itself pausing (or work of a higher real-time priority)."""
+
+    def __init__(self, period_s: float = 0.001, threshold_s: float = 0.002,
+                 fifo_priority: int | None = None) -> None:
+        self.period_s = period_s
+        self.threshold_s = threshold_s
+        self.fifo_priority = fifo_priority
+        self.pauses: list[tuple[float, float]] = []
+        self._process: mp.process.BaseProcess | None = None
+        self._stop: Connection | None = None
+        self._report: Connection | None = None
+
+    @property
+    def pid(self) -> int | None:
+        return None if self._process is None else self._process.pid
+
+    def start(self) -> PauseWitness:
+        """Start watching (returns once the child runs)."""
+        ctx = mp.get_context("fork")
+        stop_rx, self._stop = ctx.Pipe(duplex=False)
+        self._report, report_tx = ctx.Pipe(duplex=False)
+        self._process = ctx.Process(target=_watch, name="hil-pause-witness", daemon=True,
+                                    args=(self.period_s, self.threshold_s, self.fifo_priority,
+                                          stop_rx, report_tx))
+        self._process.start()
+        stop_rx.close()
+        report_tx.close()
+        return self
+
+    def stop(self, timeout_s: float = 10.0) -> list[tuple[float, float]]:
+        """Stop watching; the pauses seen, as (start [monotonic s], length [s])."""
+        process, stop, report = self._process, self._stop, self._report
+        if process is None or stop is None or report is None:
+            return self.pauses
+        try:
+            stop.send(True)
+            if report.poll(timeout_s):
+                self.pauses = list(report.recv())
+        except (EOFError, OSError):
+            pass
+        finally:
+            stop.close()
+            report.close()
+            process.join(timeout_s)
+            if process.is_alive():
+                process.kill()
+                process.join()
+            self._process = self._stop = self._report = None
+        return self.pauses
+
+    def __enter__(self) -> PauseWitness:
+        return self.start()
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.stop()
+
+
+@dataclass(frozen=True)
+class Overruns:
+    """The overruns of a run split by cause: ``host`` overlap a host pause, ``bench`` do not;
+    each is the (start, end) [monotonic s] of the tick that ran past its next deadline."""
+
+    host: tuple[tuple[float, float], ...]
+    bench: tuple[tuple[float, float], ...]
+
+    def describe(self) -> str:
+        return (f"{len(self.host) + len(self.bench)} overruns: {len(self.host)} during a host "
+                f"pause, {len(self.bench)} not explained by the host")
+
+
+def overrun_intervals(t: Sequence[float], t0_monotonic: float,
+                      period_s: float) -> list[tuple[float, float]]:
+    """From a run's tick times ``t`` [s since the first tick; the clock skips the deadlines an
+    overrun missed]: (due, next due) [monotonic s] of each tick followed by a skip."""
+    return [(t0_monotonic + a, t0_monotonic + b) for a, b in zip(t, t[1:], strict=False)
+            if b - a > 1.5 * period_s]
+
+
+def classify_overruns(intervals: Iterable[tuple[float, float]],
+                      pauses: Iterable[tuple[float, float]],
+                      margin_s: float = 0.002) -> Overruns:
+    """An overrun in [start, end] is the host's when a pause overlaps [start - margin,
+    end + margin]; the others are the bench's."""
+    spans = sorted(pauses)
+    host, bench = [], []
+    for start, end in intervals:
+        lo, hi = start - margin_s, end + margin_s
+        if any(p < hi and p + length > lo for p, length in spans):
+            host.append((start, end))
+        else:
+            bench.append((start, end))
+    return Overruns(tuple(host), tuple(bench))
