@@ -26,6 +26,11 @@ def _device(query: str, name: str = "rudder", signal: str = "angle_rad") -> LagD
 def test_two_exchanges_overlap_when_one_runs_in_the_worker() -> None:
     rudder = _device("delay=0.05")
     propeller = _device("delay=0.05", "propeller", "speed_rad_s")
+    # the same two exchanges one after the other, measured here as the baseline
+    started = time.perf_counter()
+    attempt(rudder, {"angle_rad": 0.0}, None)
+    attempt(propeller, {"speed_rad_s": 0.0}, None)
+    in_sequence = time.perf_counter() - started
     worker = BackgroundExchange("rudder", rudder)
     try:
         started = time.perf_counter()
@@ -38,7 +43,8 @@ def test_two_exchanges_overlap_when_one_runs_in_the_worker() -> None:
     assert prop.error is None and rud.error is None
     assert rud.reply == {"angle_rad": pytest.approx(0.0, abs=1e-6)}  # lag starts from 0
     assert rudder.setpoint == 0.2 and propeller.setpoint == 100.0
-    assert elapsed < 0.09  # both 50 ms waits at once, not one after the other (100 ms)
+    # both 50 ms waits at once: about half the sequential time (1.0 if they did not overlap)
+    assert elapsed < 0.75 * in_sequence, (elapsed, in_sequence)
     assert not worker._thread.is_alive()  # noqa: SLF001
 
 

@@ -435,11 +435,17 @@ def test_bad_options_are_refused_naming_the_key(options: dict[str, Any], key: st
 
 
 def test_from_url_does_no_io_and_accepts_the_url_and_emulator_keys() -> None:
-    t0 = time.monotonic()
-    drive = S7Drive.from_url("s7://192.0.2.1:1102?rack=0&slot=1", "propeller",
-                             {"url": "s7://192.0.2.1:1102", "emulator": {"scan_ms": 2}})
-    assert time.monotonic() - t0 < 0.05 and not drive.is_open
-    assert (drive.host, drive.port, drive.rack, drive.slot) == ("192.0.2.1", 1102, 0, 1)
+    """A listener at the URL's address sees no connection: a connect would have completed
+    (into the backlog) before from_url returned."""
+    with socket.create_server(("127.0.0.1", 0)) as listener:
+        port = listener.getsockname()[1]
+        drive = S7Drive.from_url(f"s7://127.0.0.1:{port}?rack=0&slot=1", "propeller",
+                                 {"url": f"s7://127.0.0.1:{port}", "emulator": {"scan_ms": 2}})
+        listener.setblocking(False)
+        with pytest.raises(BlockingIOError):
+            listener.accept()
+    assert not drive.is_open
+    assert (drive.host, drive.port, drive.rack, drive.slot) == ("127.0.0.1", port, 0, 1)
 
 
 # -- emu:// through the registry, emulator in its own process ------------------------------------

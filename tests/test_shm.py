@@ -56,21 +56,26 @@ def _naive_copy(block: SeqlockBlock, out: array[float]) -> None:
     memoryview(out)[:] = block._data  # noqa: SLF001 - the test's control experiment
 
 
-def _hammer(check_seqlock: bool, seconds: float) -> tuple[int, int, list[float]]:
-    """Read a record while another process rewrites it; return (reads, torn, first values)."""
+def _hammer(check_seqlock: bool, enough: int, max_s: float = 20.0
+            ) -> tuple[int, int, int, list[float]]:
+    """Read a record while another process rewrites it, until ``enough`` reads have seen the
+    writer's progress (the two really ran at the same time; a loaded host may give them the
+    CPU in turns for a while) and, without the seqlock, one read was torn, or ``max_s`` [s].
+    Returns (reads, reads that saw a new record, torn reads, first values)."""
     block = SeqlockBlock.create(WIDE)
     stop = WordBlock.create(["stop"])
     ctx = mp.get_context("spawn")
     child = ctx.Process(target=_writer, args=(block.name, len(WIDE), stop.name))
     child.start()
     out = array("d", bytes(8 * len(WIDE)))
-    reads = torn = 0
+    reads = torn = advanced = 0
+    last = -1.0
     firsts: list[float] = []
     try:
         deadline = time.monotonic() + 10.0
         while block.sequence < 100 and time.monotonic() < deadline:
             pass  # the writer is running
-        end = time.monotonic() + seconds
+        end = time.monotonic() + max_s
         while time.monotonic() < end:
             if check_seqlock:
                 block.read_into(out)
@@ -79,30 +84,34 @@ def _hammer(check_seqlock: bool, seconds: float) -> tuple[int, int, list[float]]
             reads += 1
             if min(out) != max(out):
                 torn += 1
+            if out[0] != last:
+                advanced += 1
+                last = out[0]
             if len(firsts) < 10_000:
                 firsts.append(out[0])
+            if advanced >= enough and (check_seqlock or torn > 0):
+                break
     finally:
         stop.u[0] = 1
         child.join(10)
         block.close()
         stop.close()
-    return reads, torn, firsts
+    return reads, advanced, torn, firsts
 
 
-@pytest.mark.timeout(30)
+@pytest.mark.timeout(60)
 def test_no_torn_read_across_processes_under_load() -> None:
-    reads, torn, firsts = _hammer(check_seqlock=True, seconds=1.0)
-    assert reads > 1000
+    reads, advanced, torn, firsts = _hammer(check_seqlock=True, enough=2_000)
+    assert advanced >= 2_000, (reads, advanced)   # concurrent long enough to tell
     assert torn == 0
     assert firsts == sorted(firsts)  # a reader never sees the record go back in time
 
 
-@pytest.mark.timeout(30)
+@pytest.mark.timeout(60)
 def test_the_same_load_does_tear_a_copy_without_the_sequence_check() -> None:
     """Control experiment: proves the torn-read test above can fail."""
-    reads, torn, _ = _hammer(check_seqlock=False, seconds=1.0)
-    assert reads > 1000
-    assert torn > 0
+    reads, advanced, torn, _ = _hammer(check_seqlock=False, enough=1)
+    assert torn > 0, (reads, advanced)
 
 
 def test_record_round_trip_and_sequence_counts_writes() -> None:
