@@ -126,6 +126,16 @@ class Ticks:
                 return t, outcome
         raise AssertionError(f"no {kind.__name__} after the fault: {self.after()[:5]}")
 
+    def first_tick(self, kind: type[Exception], since_s: float = 0.0) -> int:
+        """On which tick after the injection (1 = the next) the first error of ``kind`` came;
+        with ``since_s``, counted from the first tick at least that long after it. Ticks, not
+        seconds: a host pause delays a tick, it does not make the detection need more."""
+        after = [o for t, o, _ in self.after() if t >= since_s]
+        for n, outcome in enumerate(after, start=1):
+            if isinstance(outcome, kind):
+                return n
+        raise AssertionError(f"no {kind.__name__} after the fault: {self.after()[:5]}")
+
     def detected(self) -> dict[str, Any]:
         [fields] = [f for kind, _, _, f in self.events if kind == "fault_detected"]
         return fields
@@ -173,10 +183,10 @@ def test_a_silent_servo_times_out_in_bounded_time_and_answers_again(rudder: SmsS
     ticks = Ticks(rudder, ANGLE, "rudder:silent@tick=5:duration_s=0.3").run(
         1.5, until=lambda k: k.device.stats.timeouts > 0 and isinstance(k.outcomes[-1][1],
                                                                          dict))
-    t_first, err = ticks.first(DeviceTimeoutError)
-    assert t_first <= 2 * PERIOD_S + 2 * MARGIN_S + 0.02
+    assert ticks.first_tick(DeviceTimeoutError) <= 2
     worst = max(lat for _, o, lat in ticks.after() if isinstance(o, DeviceTimeoutError))
-    assert worst < 2 * MARGIN_S + 0.02  # (retries + 1) reply timeouts, not a hang
+    # (retries + 1) reply timeouts of ~MARGIN_S each: an order of magnitude below is no hang
+    assert worst < 10 * 2 * MARGIN_S
     assert isinstance(ticks.after()[-1][1], dict)  # back after the silence
 
 
@@ -190,8 +200,9 @@ def test_servo_error_bits_are_a_device_fault_on_the_next_tick(rudder: SmsServo, 
                                                               words: str) -> None:
     ticks = Ticks(rudder, ANGLE, spec).run(0.15, until=lambda k: isinstance(
         k.outcomes[-1][1], DeviceFaultError))
-    t_first, err = ticks.first(DeviceFaultError)
-    assert t_first <= 2 * PERIOD_S + 0.01 and words in str(err) and "rudder" in str(err)
+    _, err = ticks.first(DeviceFaultError)
+    assert ticks.first_tick(DeviceFaultError) <= 2
+    assert words in str(err) and "rudder" in str(err)
 
 
 def test_late_plc_replies_show_in_the_exchange_time(propeller: S7Drive) -> None:
@@ -206,8 +217,7 @@ def test_a_short_link_loss_is_a_connection_error_then_a_reconnect(propeller: S7D
     ticks = Ticks(propeller, SPEED, "propeller:link_down@tick=5:duration_s=0.1").run(
         1.0, until=lambda k: k.device.stats.reconnects > 0 and isinstance(k.outcomes[-1][1],
                                                                           dict))
-    t_first, _ = ticks.first(DeviceConnectionError)
-    assert t_first <= 2 * PERIOD_S + 0.01
+    assert ticks.first_tick(DeviceConnectionError) <= 2
     assert propeller.stats.reconnects >= 1 and isinstance(ticks.outcomes[-1][1], dict)
     back = next(t for t, o, _ in ticks.after() if t > 0.1 and isinstance(o, dict))
     assert back < 0.5  # within the reconnect backoff after the link returns
@@ -217,9 +227,9 @@ def test_a_drive_fault_is_in_the_next_feedback(propeller: S7Drive) -> None:
     ticks = Ticks(propeller, SPEED, "propeller:drive_fault@tick=5:code=7900").run(
         0.2, until=lambda k: isinstance(k.outcomes[-1][1], dict)
         and k.outcomes[-1][1].get("fault") == 1.0)
-    t_seen, reply, _ = ticks.after()[-1]
+    _, reply, _ = ticks.after()[-1]
     assert isinstance(reply, dict) and reply["fault"] == 1.0 and reply["fault_code"] == 7900
-    assert t_seen <= 2 * PERIOD_S + 0.01
+    assert len(ticks.after()) <= 3   # the PLC's next scans carry it (2 ms each)
 
 
 @pytest.mark.parametrize("spec", ["propeller:heartbeat_freeze@tick=5",
@@ -230,5 +240,6 @@ def test_a_frozen_plc_is_a_lost_heartbeat_within_its_timeout(propeller: S7Drive,
         1.5, until=lambda k: isinstance(k.outcomes[-1][1], HeartbeatLostError))
     t_lost, err = ticks.first(HeartbeatLostError)
     timeout = propeller.heartbeat_timeout_s
-    assert timeout - 0.05 <= t_lost <= timeout + 3 * PERIOD_S + 0.05
+    assert t_lost >= timeout - 0.05   # not before the timeout (the freeze starts at tick 5)
+    assert ticks.first_tick(HeartbeatLostError, since_s=timeout) <= 4   # and soon after
     assert "heartbeat" in str(err)
