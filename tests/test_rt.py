@@ -126,15 +126,16 @@ def test_real_clock_keeps_100_hz_with_small_lateness() -> None:
     clock = PeriodicClock(0.01)
     lateness = []
     clock.start()
-    begin = time.monotonic()
+    first = clock.deadline
     for _ in range(50):
         lateness.append(clock.wait())
-    elapsed = time.monotonic() - begin
+        assert time.monotonic() >= clock.deadline   # never woken before its deadline
     lateness.sort()
     p50 = percentile(lateness, 0.5)
     assert p50 is not None and p50 < 1e-3          # spinning: typically a few us
-    # absolute deadlines: 50 periods take 0.5 s unless the VM paused and cycles were skipped
-    assert elapsed == pytest.approx(0.5 + clock.missed_cycles * 0.01, abs=0.02)
+    # absolute deadlines: the grid moved by exactly 50 periods plus the skipped ones, whatever
+    # the host did meanwhile (a pause skips cycles, it does not shift the grid)
+    assert clock.deadline - first == pytest.approx((50 + clock.missed_cycles) * 0.01, rel=1e-9)
 
 
 def test_percentile_nearest_rank() -> None:
@@ -172,15 +173,25 @@ def test_timer_slack_is_set_to_one_nanosecond() -> None:
 
 
 def test_fifo_and_affinity_apply_to_the_calling_process_or_give_a_notice() -> None:
+    """Whether SCHED_FIFO is permitted here is found out independently (a forked child tries
+    it): when it is, configure_realtime must apply it without a notice."""
     out = _in_subprocess("""
         import os
         from hil.realtime.clock import RealtimeRequest, configure_realtime
+        pid = os.fork()
+        if pid == 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+                os._exit(0)
+            except OSError:
+                os._exit(1)
+        permitted = os.waitpid(pid, 0)[1] == 0
         notices = configure_realtime(RealtimeRequest(fifo_priority=10, cpu=0, timer_slack=False))
         fifo = os.sched_getscheduler(0) == os.SCHED_FIFO
-        print(len(notices), fifo, sorted(os.sched_getaffinity(0)))
+        print(permitted, len(notices), fifo, sorted(os.sched_getaffinity(0)))
     """)
-    count, fifo, cpus = out.split(" ", 2)
-    if count == "0":
-        assert (fifo, cpus) == ("True", "[0]")
+    permitted, count, fifo, cpus = out.split(" ", 3)
+    if permitted == "True":
+        assert (count, fifo, cpus) == ("0", "True", "[0]"), out
     else:  # not permitted here: then a notice, not an exception
-        assert fifo == "False"
+        assert fifo == "False" and int(count) >= 1, out
