@@ -69,9 +69,22 @@ def test_demands_beyond_reach_saturate_at_the_limit_with_their_sign(
 
 
 def test_the_plant_physics_is_the_propeller_and_rudder_maps() -> None:
+    """Values written from the models' formulas (plant/propeller.py, plant/rudder.py):
+    T = rho D^4 K_T n|n| (1 - t_d) ahead, N = 1/2 rho A C_La x_r u|u| delta with delta
+    clipped at the stall angle."""
     p, r = PropellerParams(diameter_m=0.25), RudderParams(area_m2=0.1)
     physics = ActuatorSpec(p, r)
-    for speed, angle, u in [(150.0, 0.2, 1.0), (-80.0, -0.4, 0.5), (0.0, 0.0, 0.0)]:
+    n = 150.0 / (2 * math.pi)
+    thrust = 1025.0 * 0.25**4 * 0.33 * n * n * (1 - 0.10)
+    moment = 0.5 * 1025.0 * 0.1 * 2.1 * 0.9 * 1.0 * 0.2
+    assert physics.forces(150.0, 0.2, 1.0) == pytest.approx((thrust, moment), rel=1e-12)
+    assert thrust == pytest.approx(677.74, abs=0.01) and moment == pytest.approx(19.37, abs=0.01)
+    # beyond the 0.61 rad stall the moment stays at the stall angle's, astern it reverses
+    stalled = 0.5 * 1025.0 * 0.1 * 2.1 * 0.9 * 0.25 * 0.61
+    assert physics.forces(0.0, 0.9, 0.5)[1] == pytest.approx(stalled, rel=1e-12)
+    assert physics.forces(0.0, 0.2, -1.0)[1] == pytest.approx(-moment, rel=1e-12)
+    assert physics.forces(0.0, 0.0, 0.0) == (0.0, 0.0)
+    for speed, angle, u in [(150.0, 0.2, 1.0), (-80.0, -0.4, 0.5)]:
         assert physics.forces(speed, angle, u) == (
             propeller.thrust_n(speed, p), rudder.yaw_moment_nm(angle, u, r))
 

@@ -53,10 +53,12 @@ def test_astern_gives_less_thrust_than_ahead_at_the_same_speed() -> None:
 
 
 def test_load_torque_at_the_500_n_point() -> None:
+    """By hand: Q / T = D K_Q / (K_T (1 - t_d)), so Q(500 N) = 500 * 0.2 * 0.042 / (0.33 * 0.9)
+    = 14.14 N m, at n = sqrt(500 / (1025 * 0.2^4 * 0.33 * 0.9)) = 32.04 rev/s (1922 rpm)."""
     speed = shaft_speed_for_thrust(500.0)
-    n = speed / (2 * math.pi)
-    assert load_torque_nm(speed) == pytest.approx(
-        DEFAULT.rho_kg_m3 * DEFAULT.diameter_m**5 * DEFAULT.k_q * n * n)
+    assert speed / (2 * math.pi) == pytest.approx(32.039, abs=1e-3)
+    assert load_torque_nm(speed) == pytest.approx(500 * 0.2 * 0.042 / (0.33 * 0.9), rel=1e-12)
+    assert load_torque_nm(speed) == pytest.approx(14.141, abs=1e-3)
 
 
 @pytest.mark.parametrize("field, value", [("diameter_m", 0.0), ("k_t", -0.1),
