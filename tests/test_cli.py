@@ -268,7 +268,7 @@ def test_emulate_serves_until_sigterm(tmp_path: Path) -> None:
             proc.kill()
             proc.communicate()
     assert proc.returncode == 0, stderr
-    assert not Path(url.split("?")[0]).exists() or "Traceback" not in stderr
+    assert "Traceback" not in stderr, stderr   # always (it was skipped once the pty was gone)
 
 
 def test_emulate_refuses_an_unknown_device(tmp_path: Path,
