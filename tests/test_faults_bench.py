@@ -133,6 +133,25 @@ def test_every_fault_kind_meets_its_documented_reaction(
         assert fault.after_s is not None and fault.after_s <= expected.detect_s, fault
     if expected.stop_s is not None:
         assert audit.stop_t is not None and audit.stop_t - fault.t <= expected.stop_s
+    if expected.reaction == "degrade":
+        _assert_degraded(run, expected.spec, fault.t)
+
+
+def _assert_degraded(run: Path, spec: str, fault_t: float) -> None:
+    """A "degrade" row must show its degradation, not only complete: the injected reply
+    latency in the device's exchange time, the stalled tick as skipped control cycles."""
+    target, rest = spec.split(":", 1)
+    if target == "controller":   # stall of factor periods: that many cycles missed
+        factor = float(rest.split("factor=")[1].split(":")[0])
+        assert read_json(run / "metrics.json")["missed_cycles"] >= factor - 1
+        return
+    latency_s = float(rest.split("latency_s=")[1].split(":")[0])
+    data = np.genfromtxt(run / "ticks.csv", delimiter=",", names=True)
+    column = data[f"{target}_latency_us"]
+    before = np.nanmedian(column[(data["t"] < fault_t) & (data["t"] > 0.1)])
+    after = np.nanmedian(column[(data["t"] > fault_t + 0.05) & (data["t"] < fault_t + 0.4)])
+    # S7: the write and the read each wait latency_s; the servo's one reply does
+    assert after - before > 0.8 * latency_s * 1e6, (before, after)
 
 
 def test_run_files_are_what_the_recorder_writes() -> None:
