@@ -6,6 +6,7 @@ import json
 import math
 import os
 import signal
+import struct
 import subprocess
 import sys
 import textwrap
@@ -88,14 +89,18 @@ def test_a_row_of_the_wrong_width_is_refused(tmp_path: Path) -> None:
 
 
 _WRITER = textwrap.dedent("""
-    import sys, time
+    import mmap, struct, sys, time
     from hil.data import record
     w = getattr(record, sys.argv[2])(sys.argv[1], ["tick", "mono"])
     child = getattr(w, "_child", None)
+    with open(sys.argv[1] + ".last", "r+b") as f:   # the last row handed to the writer
+        last = mmap.mmap(f.fileno(), 8)
     print(child.pid if child else 0, flush=True)
     k = 0
     while True:
-        w.write((k, time.monotonic()))
+        now = time.monotonic()
+        w.write((k, now))
+        last[:8] = struct.pack("d", now)
         k += 1
         if k % 1000 == 0:
             time.sleep(0.001)  # pace the writer like a loop with work to do
@@ -115,6 +120,8 @@ def _gone(pid: int) -> bool:
 @pytest.mark.parametrize("writer", ["TickWriter", "BackgroundTickWriter"])
 def test_kill_9_loses_at_most_the_last_second(tmp_path: Path, writer: str) -> None:
     path = tmp_path / "ticks.csv"
+    last = tmp_path / "ticks.csv.last"
+    last.write_bytes(bytes(8))
     proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(path), writer],
                             stdout=subprocess.PIPE, text=True)
     try:
@@ -126,7 +133,6 @@ def test_kill_9_loses_at_most_the_last_second(tmp_path: Path, writer: str) -> No
         first = time.monotonic()
         while time.monotonic() < first + 1.2:
             time.sleep(0.05)  # let it run past several flush intervals
-        killed_at = time.monotonic()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
         deadline = time.monotonic() + 10
@@ -143,7 +149,11 @@ def test_kill_9_loses_at_most_the_last_second(tmp_path: Path, writer: str) -> No
     ticks = columns["tick"]
     assert len(ticks) > 100
     assert list(ticks[:5]) == [0, 1, 2, 3, 4] and ticks[-1] == len(ticks) - 1
-    assert columns["mono"][-1] >= killed_at - 1.0
+    # at most the last second of what the loop handed over before it died is lost: measured
+    # from its last write, not from the kill (a loaded host may not have run it meanwhile)
+    handed_over = struct.unpack("d", last.read_bytes())[0]
+    assert handed_over > 0.0   # the loop ran
+    assert columns["mono"][-1] >= handed_over - 1.0, (handed_over - columns["mono"][-1])
 
 
 def test_event_log_writes_one_json_object_per_line(tmp_path: Path) -> None:
