@@ -125,6 +125,39 @@ def entry_points(tmp_path: Path) -> Iterator[RegisterEntryPoint]:
         registry.refresh()
 
 
+def _process_caches() -> tuple[str, ...]:
+    """Paths a library keeps open for the life of the process once loaded (not a leak)."""
+    if "matplotlib" in sys.modules:
+        import matplotlib
+
+        return (str(matplotlib.get_data_path()),)
+    return ()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def no_module_leaks(request: pytest.FixtureRequest) -> Iterator[None]:
+    """The same check around a whole module, after its module-scoped fixtures are torn down
+    (what they start is invisible to the per-test check, which runs inside them)."""
+    threads0 = set(threading.enumerate())
+    fds0 = _open_fds()
+    kids0 = _children()
+    yield
+    deadline = time.monotonic() + LEAK_GRACE_S
+
+    def leaks() -> list[str]:
+        caches = _process_caches()
+        keep = {fd for fd in _open_fds() - fds0 if caches and _fd_target(fd).startswith(caches)}
+        return _leaks(threads0, fds0 | keep, kids0)
+
+    found = leaks()
+    while found and time.monotonic() < deadline:
+        time.sleep(0.02)  # polling for resources to wind down, not synchronisation
+        found = leaks()
+    if found:
+        pytest.fail(f"module {request.module.__name__} leaked {'; '.join(found)} "
+                    "(from a module-scoped fixture)", pytrace=False)
+
+
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "allow_leaks: skip the leak check (say why)")
     # multiprocessing's resource tracker is a process-wide helper started on first use of
