@@ -86,7 +86,8 @@ def test_enable_times_out_when_the_plc_does_not_forward_stw1(emulators: Any,
     emulator = emulators(tags=misplaced)
     drive = drives(emulator.url)
     t0 = time.monotonic()
-    with pytest.raises(DeviceTimeoutError, match=r"operation enabled.*0\.3 s \(ZSW1 0x"):
+    stays = r"'operation enabled' within 0\.3 s: it stays in 'switching on inhibited'"
+    with pytest.raises(DeviceTimeoutError, match=stays):
         drive.enable(timeout=0.3)
     elapsed = time.monotonic() - t0
     assert 0.3 <= elapsed < 0.3 + 1.0   # the timeout, plus one exchange at most
