@@ -24,7 +24,7 @@ from drivers.emulation import EmulatorProcess
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "bench_configs" / "v90_sm150.yaml"
 HIL = str(Path(sys.executable).with_name("hil"))
-HEARTBEAT_S = 0.2
+HEARTBEAT_S = 0.5   # the shipped value; a loaded host makes a smaller one fire by itself
 # not what these tests are about, and a loaded 2-core host trips them: no overrun storm, a
 # longer device error budget and reply timeouts
 DEVICE_TOLERANT = ("--set", "bench.device_error_budget_s=5", "--set",
@@ -115,7 +115,9 @@ def plain_urls(devices: dict[str, EmulatorProcess]) -> list[str]:
 
 
 HUNG = ("--duration", "30", "--set", f"bench.heartbeat_timeout_s={HEARTBEAT_S}",
-        "--set", "bench.safe_timeout_s=1")
+        "--set", "bench.safe_timeout_s=1",
+        # a retried run finds the drive faulted (F01910) by the first one's end
+        "--set", "bench.acknowledge_faults=true")
 
 
 def assert_safe(devices: dict[str, EmulatorProcess]) -> None:
