@@ -15,7 +15,8 @@ import pytest
 
 from drivers.s7.driver import S7Drive
 from drivers.s7.emulator import V90Emulator
-from drivers.s7.tags import Block, S7Type, Tag, default_tag_map
+from drivers.s7.tags import Block, S7Type, Tag, TagMap, default_tag_map
+from hil.errors import ConfigError
 
 VECTORS = [
     # (type, value, bytes): from the definitions, not from any library
@@ -213,3 +214,76 @@ def test_one_exchange_is_one_db10_write_and_one_db11_read_on_the_wire(
     assert fb["plc_heartbeat"] == int.from_bytes(status[0:2], "big", signed=True)
     assert fb["status_word"] == int.from_bytes(status[2:4], "big")
     assert fb["fault_code"] == int.from_bytes(status[12:14], "big")
+
+
+# --- the codec's edges and the map's refusals, word for word (surviving mutants) ---------------
+
+def test_missing_names_encode_as_zero_and_a_cleared_bool_keeps_its_neighbours() -> None:
+    block = Block("command", (Tag("i", 1, 0, S7Type.INT), Tag("r", 1, 2, S7Type.REAL),
+                              Tag("b", 1, 6, S7Type.BOOL, bit=2)))
+    assert bytes(block.encode({})) == bytes(7)
+    buf = bytearray.fromhex("0000" "00000000" "FF")
+    block.encode_into({"b": 0.0}, buf)
+    assert buf[6] == 0xFB   # only bit 2 cleared
+    block.encode_into({"b": 1.0}, buf)
+    assert buf[6] == 0xFF
+    assert "b" in block and "x" not in block and block.direction == "command"
+
+
+def test_an_empty_block_is_refused_naming_its_direction() -> None:
+    with pytest.raises(ValueError, match="the status block has no tags"):
+        Block("status", ())
+
+
+def _status_map(**extra: dict[str, object]) -> dict[str, object]:
+    status: dict[str, object] = {"plc_heartbeat": {"db": 11, "offset": 0, "type": "INT"},
+                                 "status_word": {"db": 11, "offset": 2, "type": "WORD"},
+                                 "speed_rad_s": {"db": 11, "offset": 4, "type": "REAL"}}
+    status.update(extra)
+    return {"command": {"pc_heartbeat": {"db": 10, "offset": 0, "type": "INT"},
+                        "control_word": {"db": 10, "offset": 2, "type": "WORD"},
+                        "speed_rad_s": {"db": 10, "offset": 4, "type": "REAL"}},
+            "status": status}
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    ({"db": 12, "offset": 8, "type": "INT"}, "'tags.status.extra.db' must be 11 like the other "
+     "status tags (one DB per block, so a tick is one contiguous transfer), got 12"),
+    ({"db": 11, "offset": 5, "type": "INT"}, "'tags.status.extra.offset' must be an even byte "
+     "offset (S7 words start on even bytes), got 5"),
+    ({"db": 11, "offset": 6, "type": "INT"}, "'tags.status.extra.offset' must be clear of "
+     "speed_rad_s at DB11.DBD4, got 6"),
+    ({"db": 11, "offset": 8, "type": "LREAL"}, "'tags.status.extra.type' must be one of REAL, "
+     "INT, WORD, DINT, BOOL, got 'LREAL'"),
+    ({"db": 11, "offset": 8, "type": "BOOL"}, "'tags.status.extra.bit' must be a bit number "
+     "0..7 for a BOOL tag"),
+    ({"db": 11, "offset": 8, "type": "INT", "unit": "m"}, "'tags.status.extra.unit' must be one "
+     "of the known keys (db, offset, type, bit, scale), got 'unit'"),
+    ({"db": 11, "offset": 8, "type": "INT", "scale": 0}, "'tags.status.extra.scale' must be a "
+     "non-zero number, got 0.0"),
+    ({"db": 11, "offset": 400, "type": "INT"}, "'tags.status' must be a block of at most 200 "
+     "bytes (one S7 PDU), got '402 bytes'"),
+    ({"db": 11, "offset": 8, "type": "INT", "bit": 1}, "'tags.status.extra.bit' must be absent "
+     "(only BOOL tags have a bit), got 1"),
+    ({"db": 11, "type": "INT"}, "'tags.status.extra' must be a mapping with db, offset and type, "
+     "got {'db': 11, 'type': 'INT'}"),
+    ({"db": 0, "offset": 8, "type": "INT"}, "'tags.status.extra.db' must be an integer in "
+     "[1, 65535], got 0"),
+    ({"db": 11, "offset": 8, "type": "BOOL", "bit": 8}, "'tags.status.extra.bit' must be an "
+     "integer in [0, 7], got 8"),
+])
+def test_a_bad_tag_map_is_one_sentence_naming_the_key_and_what_was_expected(
+        extra: dict[str, object], message: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        TagMap.from_options(_status_map(extra=extra), "tags")
+    assert str(err.value) == message
+
+
+def test_the_default_map_has_every_documented_tag_and_no_other() -> None:
+    tags = default_tag_map()
+    assert [t.name for t in tags.command.tags] == ["pc_heartbeat", "control_word",
+                                                    "speed_rad_s"]
+    assert [(t.name, t.offset, t.type.name) for t in tags.status.tags] == [
+        ("plc_heartbeat", 0, "INT"), ("status_word", 2, "WORD"), ("speed_rad_s", 4, "REAL"),
+        ("torque_nm", 8, "REAL"), ("fault_code", 12, "WORD"), ("plc_status", 14, "WORD"),
+        ("setpoint_rad_s", 16, "REAL")]
