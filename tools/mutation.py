@@ -40,9 +40,9 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
          "tests/test_closed_loop_science.py"]),
     "codecs": (
         ["drivers/feetech/protocol.py", "drivers/s7/tags.py"],
+        # (not the vendor-SDK interop tests: their emulator child fails mutmut's stats run)
         ["tests/test_feetech_protocol.py", "tests/test_feetech_vectors.py",
-         "tests/test_feetech_sdk_interop.py", "tests/test_s7_tags.py",
-         "tests/test_s7_encoding.py"]),
+         "tests/test_s7_tags.py", "tests/test_s7_encoding.py"]),
     "config": (
         ["hil/config/schema.py", "hil/config/loader.py"],
         ["tests/test_config.py"]),
