@@ -1,0 +1,86 @@
+"""Table 1's indices on series written by hand: every value below is computed in the docstring
+of its test from the definitions in docs/controller.md section 12."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controller.metrics import compute_metrics
+from plant.params import InputLimits
+
+LIMITS = InputLimits(tau_u_min=0.0, tau_u_max=500.0, tau_r_min=-400.0, tau_r_max=400.0)
+
+
+def series() -> dict[str, np.ndarray]:
+    """Five ticks at t = 0..4 s; the window [1, 3] s holds ticks 1, 2, 3."""
+    cols = {
+        "t": [0.0, 1.0, 2.0, 3.0, 4.0],
+        "x_e": [9.0, 3.0, 0.0, 0.0, 9.0], "y_e": [9.0, 4.0, 1.0, -2.0, 9.0],
+        "psi_e": [9.0, 0.1, -0.2, 0.2, 9.0], "e_psi": [9.0, 0.3, 0.3, 0.0, 9.0],
+        "u": [0.0, 1.5, 1.0, 0.5, 0.0], "u_d": [1.0] * 5,
+        "r": [9.0, 0.2, 0.1, 0.0, 9.0], "r_d": [0.0, 0.1, 0.1, 0.3, 0.0],
+        "tau_u_cmd": [600.0, 100.0, -50.0, 200.0, 300.0],
+        "tau_u": [500.0, 100.0, 0.0, 200.0, 300.0],
+        "tau_r_cmd": [-900.0, 100.0, 450.0, 0.0, 0.0], "tau_r": [-400.0, 100.0, 400.0, 0.0, 0.0],
+        "d_u": [9.0, 0.3, 0.3, 0.0, 9.0], "d_u_hat": [9.0, 0.3, 0.0, 0.4, 9.0],
+        "d_v": [9.0, 0.0, 0.0, 0.0, 9.0], "d_v_hat": [9.0, 0.0, 0.0, 0.0, 9.0],
+        "d_r": [9.0, 1.0, -1.0, 1.0, 9.0], "d_r_hat": [9.0, 1.0, -1.0, 1.0, 9.0],
+    }
+    return {k: np.array(v) for k, v in cols.items()}
+
+
+def test_the_mses_over_the_window_are_the_definitions() -> None:
+    """Window ticks 1..3: mse_p = (25 + 1 + 4) / 3 = 10, mse_y = (16 + 1 + 4) / 3 = 7,
+    mse_a = (0.01 + 0.04 + 0.04) / 3 = 0.03, mse_e_psi = (0.09 + 0.09) / 3 = 0.06,
+    mse_u = (0.25 + 0 + 0.25) / 3, mse_r = (0.01 + 0 + 0.09) / 3."""
+    m = compute_metrics(series(), LIMITS, (1.0, 3.0), 1.0)
+    assert m["mse_window_s"] == (1.0, 3.0) and m["mse_window_ticks"] == 3
+    assert m["mse_window_configured_s"] == (1.0, 3.0)
+    assert m["mse_window_reason"] == "the configured window"
+    assert m["mse_p"] == pytest.approx(10.0, rel=1e-12)
+    assert m["mse_y"] == pytest.approx(7.0, rel=1e-12)
+    assert m["rms_y_e"] == pytest.approx(math.sqrt(7.0), rel=1e-12)
+    assert m["mse_a"] == pytest.approx(0.03, rel=1e-12)
+    assert m["mse_e_psi"] == pytest.approx(0.06, rel=1e-12)
+    assert m["mse_u"] == pytest.approx(0.5 / 3, rel=1e-12)
+    assert m["mse_r"] == pytest.approx(0.1 / 3, rel=1e-12)
+
+
+def test_the_input_extremes_and_saturated_time_are_over_the_whole_run() -> None:
+    """Applied tau_u in [0, 500], |tau_r| <= 400; demanded tau_u in [-50, 600], |tau_r| 900;
+    demand outside the limits: tau_u at ticks 0 and 2 (2 s), tau_r at ticks 0 and 2 (2 s)."""
+    m = compute_metrics(series(), LIMITS, (1.0, 3.0), 1.0)
+    assert (m["tau_u_min"], m["tau_u_max"], m["tau_r_max_abs"]) == (0.0, 500.0, 400.0)
+    assert (m["tau_u_cmd_min"], m["tau_u_cmd_max"], m["tau_r_cmd_max_abs"]) == (
+        -50.0, 600.0, 900.0)
+    assert (m["saturated_u_s"], m["saturated_r_s"]) == (2.0, 2.0)
+    assert compute_metrics(series(), LIMITS, (1.0, 3.0), 0.5)["saturated_u_s"] == 1.0
+
+
+def test_the_disturbance_rms_and_the_observer_errors_over_the_window() -> None:
+    """rms_d_u = sqrt((0.09 + 0.09) / 3), its ESO error sqrt((0 + 0.09 + 0.16) / 3);
+    d_r = +-1 observed exactly: rms 1, error 0; d_v all zero."""
+    m = compute_metrics(series(), LIMITS, (1.0, 3.0), 1.0)
+    assert m["rms_d_u"] == pytest.approx(math.sqrt(0.18 / 3), rel=1e-12)
+    assert m["rms_d_u_error"] == pytest.approx(math.sqrt(0.25 / 3), rel=1e-12)
+    assert (m["rms_d_r"], m["rms_d_r_error"]) == (1.0, 0.0)
+    assert (m["rms_d_v"], m["rms_d_v_error"]) == (0.0, 0.0)
+
+
+def test_a_run_cut_short_uses_the_part_of_the_window_that_ran() -> None:
+    m = compute_metrics(series(), LIMITS, (3.0, 10.0), 1.0)
+    assert m["mse_window_s"] == (3.0, 4.0) and m["mse_window_ticks"] == 2
+    assert m["mse_window_reason"] == ("the part of the configured window [3, 10] s that ran: "
+                                      "the run ended at 4.00 s")
+    assert m["mse_y"] == pytest.approx((4.0 + 81.0) / 2, rel=1e-12)
+
+
+def test_a_run_ended_before_the_window_uses_the_whole_run() -> None:
+    m = compute_metrics(series(), LIMITS, (50.0, 200.0), 1.0)
+    assert m["mse_window_s"] == (0.0, 4.0) and m["mse_window_ticks"] == 5
+    assert m["mse_window_reason"] == ("the whole run: it ended at 4.00 s, before the configured "
+                                      "window [50, 200] s began")
+    assert m["mse_u"] == pytest.approx((1 + 0.25 + 0 + 0.25 + 1) / 5, rel=1e-12)
