@@ -19,6 +19,7 @@ from hil.config.scenario import (
     PlantSpec,
     Scenario,
 )
+from hil.data.rundir import RunStatus
 from hil.sim.loop import SimResult, simulate
 from plant.disturbances import DisturbanceSpec
 
@@ -47,7 +48,7 @@ def test_proposed_rejects_a_constant_disturbance_completely() -> None:
     heading or cross-track error remains, and the applied inputs are the ones that balance
     damping and disturbance: tau_u = X_u u + X_uu u^2 - m_u d_u, tau_r = -m_r d_r."""
     result = constant_disturbance_run("proposed")
-    assert result.status == "ok"
+    assert result.status == RunStatus.COMPLETED
     assert abs(final(result, "u") - 1.0) < 1e-9
     assert abs(final(result, "psi_e")) < 1e-7
     assert abs(final(result, "y_e")) < 1e-4
@@ -97,7 +98,7 @@ def saturated_metrics(name: str = "proposed", gamma: float | None = None) -> dic
     result = simulate(dataclasses.replace(
         s, controller=controller, duration_s=120.0, metrics=MetricsSpec(50.0, 120.0),
         limits=InputLimits(tau_r_min=-100.0, tau_r_max=100.0)))
-    assert result.status == "ok"
+    assert result.status == RunStatus.COMPLETED
     return result.metrics
 
 
