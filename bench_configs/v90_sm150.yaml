@@ -7,8 +7,8 @@
 # real bench swap the URLs (README "On the real bench"), e.g.
 #   --set 'devices.propeller.url=s7://192.168.0.1?rack=0&slot=1'
 #   --set 'devices.rudder.url=/dev/ttyUSB0?baud=115200&id=1'
-# Units are SI (m, s, rad, rad/s, N, N m). Keys: hil/config/scenario.py, hil/bench/settings.py,
-# the drivers' docstrings (drivers/s7/driver.py, drivers/feetech/driver.py).
+# Units are SI (m, s, rad, rad/s, N, N m). Every key, its unit, bounds and default: docs/config.md
+# (hil schema); hil check --resolved prints every value a run uses, drivers' defaults included.
 name: v90_sm150
 
 duration_s: 120.0             # real seconds on the bench (hil run --duration S to change)
@@ -41,13 +41,13 @@ limits: {tau_u_min: 0.0, tau_u_max: 500.0, tau_r_min: -400.0, tau_r_max: 400.0}
 actuators:
   propeller: {diameter_m: 0.2, rho_kg_m3: 1025.0, k_t: 0.33, k_q: 0.042, k_t_reverse: 0.2,
               k_q_reverse: 0.03, thrust_deduction: 0.1}
+  # the rudder's travel is devices.rudder.limits.angle_rad (below), not repeated here
   rudder: {area_m2: 0.677, rho_kg_m3: 1025.0, lift_slope_per_rad: 2.1, lever_arm_m: 0.9,
-           stall_angle_rad: 0.61, max_angle_rad: 0.61, hinge_arm_m: 0.02, min_speed_m_s: 0.3}
+           stall_angle_rad: 0.61, hinge_arm_m: 0.02, min_speed_m_s: 0.3}
 
 controller:
   name: proposed              # proposed | backstepping | sliding_mode (hil run --controller)
-  rate_hz: 100.0              # on the bench the tick is bench.control_rate_hz (below), which a
-                              # run records here too; this key is the simulation's rate
+  rate_hz: 100.0              # the control tick: state -> tau -> setpoints -> both devices
   u_d: 1.0                    # desired surge velocity [m/s]
   lookahead_m: 3.0            # LOS look-ahead Delta (Eq. 5)
   # The paper's structure with gains retuned for real actuators: at 100 Hz the loop sees 20-40
@@ -64,9 +64,8 @@ controller:
     k_chi_r: 25.0
 
 bench:
-  control_rate_hz: 100.0      # control tick: state -> tau -> setpoints -> both devices
   plant_rate_hz: 500.0        # the plant process integrates the vehicle at this rate
-  heartbeat_timeout_s: 0.5    # a process whose heartbeat stops this long is declared lost
+  heartbeat_timeout_s: 0.5    # a bench process whose heartbeat stops this long is declared lost
   overrun_storm: 20           # this many late (overrun) control ticks within overrun_window_s
   overrun_window_s: 1.0       # stop the run (actuators to their safe state)
   safe_timeout_s: 3.0         # time for the OFF1 ramp-down and the rudder's return to centre
@@ -81,11 +80,12 @@ devices:
     limits:
       max_speed_rad_s: 314.16 # 3000 rpm, the V90's rated speed; enforced before the wire
       max_accel_rad_s2: 1500.0 # the setpoint's slope; the drive's own ramp is below
-    heartbeat: {timeout_s: 0.5}   # PLC heartbeat unchanged this long: link dead
+    heartbeat: {timeout_s: 0.5}   # the S7 link's timeout, both ways: the PC drops the link when
+                                  # the PLC's counter stops this long, the PLC (and its emulator)
+                                  # stops the drive when the PC's does
     timeout_s: 0.05           # bound of one exchange [s]
     emulator:                 # the soft-PLC + V90 model behind emu://v90 (ignored otherwise)
       scan_ms: 2              # PLC scan cycle
-      heartbeat_timeout_s: 0.5    # the PLC stops the drive (OFF1) when the PC's heartbeat stops
       speed_time_constant_s: 0.05 # the drive's speed loop, first order
       ramp_up_s: 0.3          # ramp-function generator 0 -> max speed (p1120)
       ramp_down_s: 0.3        # and back (p1121): the OFF1 ramp of the safe state

@@ -40,12 +40,11 @@ actuators:
   propeller: {diameter_m: 0.2, rho_kg_m3: 1025.0, k_t: 0.33, k_q: 0.042, k_t_reverse: 0.2,
               k_q_reverse: 0.03, thrust_deduction: 0.1}
   rudder: {area_m2: 0.677, rho_kg_m3: 1025.0, lift_slope_per_rad: 2.1, lever_arm_m: 0.9,
-           stall_angle_rad: 0.61, max_angle_rad: 0.61, hinge_arm_m: 0.02, min_speed_m_s: 0.3}
+           stall_angle_rad: 0.61, hinge_arm_m: 0.02, min_speed_m_s: 0.3}
 
 controller:
   name: proposed              # proposed | backstepping | sliding_mode (hil run --controller)
-  rate_hz: 100.0              # on the bench the tick is bench.control_rate_hz (below), which a
-                              # run records here too; this key is the simulation's rate
+  rate_hz: 100.0              # the control tick: state -> tau -> setpoints -> both devices
   u_d: 1.0                    # desired surge velocity [m/s]
   lookahead_m: 3.0            # LOS look-ahead Delta (Eq. 5)
   # The paper's structure with gains retuned for real actuators: at 100 Hz the loop sees 20-40
@@ -62,7 +61,6 @@ controller:
     k_chi_r: 25.0
 
 bench:
-  control_rate_hz: 100.0      # control tick: state -> tau -> setpoints -> both devices
   plant_rate_hz: 500.0        # the plant process integrates the vehicle at this rate
   heartbeat_timeout_s: 0.5    # a process whose heartbeat stops this long is declared lost
   overrun_storm: 20           # this many late (overrun) control ticks within overrun_window_s

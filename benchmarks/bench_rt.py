@@ -65,7 +65,7 @@ def bench_run(rate_hz: float, seconds: float, out: Path) -> dict[str, Any]:
     """One bench run on the emulators, with a pause witness beside it; its metrics.json, and
     its overruns split into those a host pause explains and the others."""
     # the overrun-storm stop is off: the benchmark counts overruns instead of stopping on them
-    sets = ["--set", f"bench.control_rate_hz={rate_hz:g}", "--set", "bench.overrun_storm=1000000"]
+    sets = ["--set", f"controller.rate_hz={rate_hz:g}", "--set", "bench.overrun_storm=1000000"]
     if rate_hz > 200:
         sets += ["--set", "devices.rudder.emulator.baud=1000000"]
     command = [HIL, "run", str(CONFIG), "--duration", f"{seconds:g}", "--no-live",

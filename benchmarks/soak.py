@@ -54,7 +54,7 @@ def hil_run(out: Path, duration_s: float, faults: list[str], rate_hz: float) -> 
     """Run the bench CLI; returns (exit code, its stderr, wall time [s])."""
     argv = [sys.executable, "-m", "hil.cli", "run", str(CONFIG), "--duration", str(duration_s),
             "--no-live", "--no-figures", "--out", str(out),
-            "--set", f"bench.control_rate_hz={rate_hz}"]
+            "--set", f"controller.rate_hz={rate_hz}"]
     for spec in faults:
         argv += ["--fault", spec]
     started = time.monotonic()

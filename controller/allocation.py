@@ -31,12 +31,9 @@ from plant import rudder as rud
 from plant.propeller import PropellerParams
 from plant.rudder import RudderParams
 
-V90_RATED_SPEED_RAD_S = 3000.0 * 2.0 * math.pi / 60.0
-"""Rated speed of the SINAMICS V90 motor, the default speed limit (3000 rpm) [rad/s]."""
 
-
-def _positive(name: str, value: float) -> float:
-    if not (math.isfinite(value) and value > 0.0):
+def _positive(name: str, value: float, infinite: bool = False) -> float:
+    if not ((math.isfinite(value) or (infinite and value == math.inf)) and value > 0.0):
         raise ValueError(f"allocation {name} must be a positive finite number, got {value!r}")
     return float(value)
 
@@ -44,19 +41,19 @@ def _positive(name: str, value: float) -> float:
 class Allocation:
     """tau <-> actuator signals for one propeller and one rudder (see the module docstring).
 
-    ``max_speed_rad_s`` is the largest |shaft speed| the drive may be sent; ``max_angle_rad``
-    the largest |rudder angle| (default: the rudder's own limit; never beyond its stall or
-    travel angle)."""
+    ``max_speed_rad_s`` is the largest |shaft speed| the drive may be sent (default: no limit
+    but the drive's; the bench gives its device's limit); ``max_angle_rad`` the largest |rudder
+    angle| (default: the rudder's own limit; never beyond its stall or travel angle)."""
 
     __slots__ = ("propeller", "rudder", "max_speed_rad_s", "max_angle_rad")
 
     def __init__(self, propeller: PropellerParams = prop.DEFAULT,
                  rudder: RudderParams = rud.DEFAULT,
-                 max_speed_rad_s: float = V90_RATED_SPEED_RAD_S,
+                 max_speed_rad_s: float = math.inf,
                  max_angle_rad: float | None = None) -> None:
         self.propeller = propeller
         self.rudder = rudder
-        self.max_speed_rad_s = _positive("max_speed_rad_s", max_speed_rad_s)
+        self.max_speed_rad_s = _positive("max_speed_rad_s", max_speed_rad_s, infinite=True)
         angle = rudder.effective_limit_rad if max_angle_rad is None else max_angle_rad
         self.max_angle_rad = min(_positive("max_angle_rad", angle), rudder.effective_limit_rad)
 

@@ -111,12 +111,16 @@ class Device(ABC):
         self._is_open = False
         self._owned: list[Closeable] = []
 
+    #: the dataclass of the backend's options (``devices.NAME`` beside ``url``), built by
+    #: :func:`drivers.schema.build`; None: the options are passed as the plain mapping
+    Options: ClassVar[type[Any] | None] = None
+
     @classmethod
-    def from_url(cls, url: str, name: str, options: Mapping[str, Any] | None = None
-                 ) -> Device:
-        """Build the device from its URL and its options (the ``devices.NAME`` mapping),
-        refusing unknown ones with a ConfigError on ``devices.NAME.<key>``; no I/O (``hil
-        check`` calls it). Every backend registered under ``hil.devices`` provides it."""
+    def from_url(cls, url: str, name: str, options: Any = None) -> Device:
+        """Build the device from its URL and its options (an instance of :attr:`Options`, or
+        the ``devices.NAME`` mapping, which it builds into one), refusing unknown ones with a
+        ConfigError on ``devices.NAME.<key>``; no I/O (``hil check`` calls it). Every backend
+        registered under ``hil.devices`` provides it."""
         raise NotImplementedError(f"{cls.__name__} is not built from a URL")
 
     def own(self, resource: Closeable) -> None:

@@ -20,7 +20,7 @@ mypy checks both sides:
 from __future__ import annotations
 
 from abc import abstractmethod
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any, ClassVar, Protocol, Self, runtime_checkable
 
 from drivers.base import Device
@@ -73,10 +73,13 @@ class Emulator(Protocol):
 
     FAULTS: ClassVar[FaultTable]
     """The fault kinds :meth:`inject` applies, with their parameters."""
-
     @classmethod
-    def from_options(cls, name: str, options: Mapping[str, Any] | None) -> Self:
-        """Build from the device's ``emulator:`` mapping; ConfigError if invalid; no I/O."""
+    def from_options(cls, name: str, options: Any) -> Self:
+        """Build from the device's ``emulator:`` options (its ``Options`` dataclass, if it
+        declares one, or the mapping); ConfigError if invalid; no I/O. Optional class
+        attributes the configuration reads: ``Options`` (the options dataclass), ``DERIVED``
+        (its options a config takes from the driver's, emulator option -> driver option) and
+        ``backend`` (the ``hil.devices`` name of its driver)."""
         ...
 
     def planned_url(self) -> str:

@@ -24,7 +24,7 @@ START_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 5.0
 
 
-def _child_main(model: str, name: str, options: Mapping[str, Any], conn: Connection) -> None:
+def _child_main(model: str, name: str, options: object, conn: Connection) -> None:
     """Entry point of the emulator's process."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor decides when we stop
     from drivers.registry import emulator_class
@@ -64,10 +64,11 @@ def _child_main(model: str, name: str, options: Mapping[str, Any], conn: Connect
 class EmulatorProcess:
     """Handle to one emulator running in its own process."""
 
-    def __init__(self, model: str, name: str, options: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, model: str, name: str, options: object = None) -> None:
+        """``options``: the emulator's options (its ``Options`` dataclass or their mapping)."""
         self.model = model
         self.name = name
-        self.options = dict(options or {})
+        self.options = dict(options) if isinstance(options, Mapping) else options
         self.url: str | None = None
         self._process: mp.process.BaseProcess | None = None
         self._conn: Connection | None = None

@@ -25,12 +25,15 @@ import functools
 import importlib
 import importlib.metadata as metadata
 from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import reduce
 from types import MappingProxyType
 from typing import Any, cast
 
 from drivers.base import Device
 from drivers.contracts import Emulator
 from drivers.errors import BackendNotAvailable, ConfigError
+from drivers.schema import build
 
 DEVICES_GROUP = "hil.devices"
 """Entry-point group: URL scheme -> a :class:`Device` class with ``from_url``."""
@@ -134,33 +137,87 @@ def emulator_model(url: str) -> str | None:
     return url.split("://", 1)[1].split("?", 1)[0].strip("/").lower()
 
 
-def driver_class(url: str, name: str, options: Mapping[str, Any] | None = None
-                 ) -> tuple[type[Device], str]:
-    """The driver class that will serve device ``name`` and the URL it will open, without I/O:
-    for ``emu://MODEL`` the emulator is built (``from_options``) and asked for its
-    ``planned_url()``."""
+def driver_class(url: str, name: str, emulator: object = None) -> type[Device]:
+    """The driver class that will serve device ``name`` at ``url``, without I/O: for
+    ``emu://MODEL``, the backend its emulator declares (``backend``), else the scheme of the
+    URL the emulator (built from its ``emulator`` options) plans to give."""
     key = f"devices.{name}.url"
     model = emulator_model(url)
-    if model is not None:
-        emulator = emulator_class(model, key).from_options(
-            name, dict(options or {}).get("emulator", {}))
-        url = emulator.planned_url()
-    return backend_class(scheme_of(url), key), url
+    if model is None:
+        return backend_class(scheme_of(url), key)
+    cls = emulator_class(model, key)
+    scheme = getattr(cls, "backend", None)
+    if scheme is None:
+        scheme = scheme_of(cls.from_options(name, emulator).planned_url())
+    return backend_class(str(scheme), key)
 
 
-def open_device(url: str, name: str, options: Mapping[str, Any] | None = None) -> Device:
-    """Build the driver for ``url`` (not yet opened) with the device's config ``options``.
+@dataclass(frozen=True)
+class DeviceOptions:
+    """A device's section, checked without I/O: the backend's options (its ``Options``
+    dataclass), the emulator's (for ``emu://MODEL``, else None) and the URL its driver opens
+    (an emulator's planned one, with a placeholder port or pty)."""
+
+    backend: str
+    options: object
+    emulator: object | None
+    driver_url: str
+
+
+def device_options(name: str, url: str, section: Mapping[str, Any]) -> DeviceOptions:
+    """Check ``devices.NAME`` (``section``: its mapping, ``url`` and ``emulator`` included)
+    through the backend's and the emulator's declared options, and the URL through the
+    driver's ``from_url``, all without I/O. An emulator's ``DERIVED`` options are taken from
+    the driver's (naming the driver's key when the section gives them itself); the
+    ``emulator:`` mapping of a real address is ignored."""
+    key = f"devices.{name}"
+    driver_section = {k: v for k, v in section.items() if k not in ("url", "emulator")}
+    model = emulator_model(url)
+    if model is None:
+        scheme = scheme_of(url)
+        backend = backend_class(scheme, f"{key}.url")
+        options = _options(backend, driver_section, key)
+        backend.from_url(url, name, options)
+        return DeviceOptions(scheme, options, None, url)
+    emulator_cls = emulator_class(model, f"{key}.url")
+    raw = section.get("emulator")
+    options_cls = getattr(emulator_cls, "Options", None)
+    backend = driver_class(url, name, raw if options_cls is None else None)
+    options = _options(backend, driver_section, key)
+    derived: Mapping[str, str] = getattr(emulator_cls, "DERIVED", {})
+    emulator: object = dict(raw or {}) if options_cls is None else build(
+        options_cls, raw, f"{key}.emulator",
+        derived={k: f"{key}.{v}" for k, v in derived.items()},
+        given={k: reduce(getattr, v.split("."), options) for k, v in derived.items()})
+    planned = emulator_cls.from_options(name, emulator).planned_url()
+    backend.from_url(planned, name, options)
+    return DeviceOptions(scheme_of(planned), options, emulator, planned)
+
+
+def _options(backend: type[Device], section: Mapping[str, Any], key: str) -> object:
+    """The backend's declared ``Options`` built from ``section``; a backend that declares none
+    (a test's fake) gets the mapping as it is."""
+    cls = backend.Options
+    return dict(section) if cls is None else build(cls, section, key)
+
+
+def open_device(url: str, name: str, options: object = None, emulator: object = None
+                ) -> Device:
+    """Build the driver for ``url`` (not yet opened) with the device's options: the
+    backend's ``Options`` (and the emulator's, for ``emu://``) as :func:`device_options`
+    gives them, or the plain ``devices.NAME`` mapping, which it builds the same way.
 
     For ``emu://MODEL`` the emulator is started in a child process first; the returned driver
     owns it, so closing the driver stops the emulator.
     """
-    options = dict(options or {})
+    if options is None or isinstance(options, Mapping):
+        checked = device_options(name, url, dict(options or {}))
+        options, emulator = checked.options, checked.emulator
     model = emulator_model(url)
     if model is not None:
         from drivers.emulation import EmulatorProcess
 
-        emulator_class(model, f"devices.{name}.url")  # validate before spawning
-        process = EmulatorProcess(model, name, options.get("emulator", {}))
+        process = EmulatorProcess(model, name, emulator)
         real_url = process.start()
         try:
             emulated = open_device(real_url, name, options)
@@ -169,4 +226,6 @@ def open_device(url: str, name: str, options: Mapping[str, Any] | None = None) -
             raise
         emulated.own(process)
         return emulated
-    return backend_class(scheme_of(url), f"devices.{name}.url").from_url(url, name, options)
+    backend: Any = backend_class(scheme_of(url), f"devices.{name}.url")
+    device: Device = backend.from_url(url, name, options)
+    return device

@@ -71,7 +71,7 @@ def needed_baud(uses: list[LineUse], period_s: float) -> int | None:
     return None
 
 
-def check_lines(uses: Iterable[LineUse], rate_hz: float, key: str = "bench.control_rate_hz"
+def check_lines(uses: Iterable[LineUse], rate_hz: float, key: str = "controller.rate_hz"
                 ) -> list[str]:
     """Group ``uses`` by line and refuse a rate whose tick a line cannot carry (ConfigError
     on ``key``, naming the line, its devices, the time and the baud it would need); returns

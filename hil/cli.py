@@ -30,6 +30,7 @@ from rich.progress import (
 from rich.table import Table
 
 from controller.spec import CONTROLLER_NAMES
+from hil.config.checks import validate
 from hil.config.loader import Config, check_devices, load_config
 from hil.errors import ConfigError, HilError
 
@@ -71,13 +72,24 @@ def _error(message: str) -> None:
 # -- shared helpers ------------------------------------------------------------------------
 
 
-def _load(args: argparse.Namespace, extra: Sequence[str] = ()) -> Config:
-    """The command's CONFIG with its ``--set`` overrides, then ``extra`` ones."""
-    return load_config(args.config, [*args.set, *extra])
+def _version() -> str:
+    """The installed distribution's version (``hil --version``)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("hil")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+def _load(args: argparse.Namespace, flags: Sequence[str] = ()) -> Config:
+    """The command's CONFIG with its ``--set`` overrides, then the command-line ``flags``
+    (``KEY=VALUE``, which win)."""
+    return load_config(args.config, args.set, flags)
 
 
 def _cli_overrides(args: argparse.Namespace) -> list[str]:
-    """``--duration`` and ``--controller`` as the ``--set`` overrides they stand for."""
+    """``--duration`` and ``--controller`` as the ``KEY=VALUE`` flags they stand for."""
     extra = []
     if getattr(args, "duration", None) is not None:
         extra.append(f"duration_s={args.duration!r}")
@@ -154,19 +166,12 @@ def _metrics_table(metrics: dict[str, Any]) -> Table:
 def cmd_run(args: argparse.Namespace) -> int:
     """``hil run``: simulate without devices, or hand a bench config to the bench runner."""
     config = _load(args, _cli_overrides(args))
+    faults = validate(config, args.fault)  # every config mistake stops here, before anything
     if config.has_devices:
-        check_devices(config)  # a driver option mistake stops here, before anything starts
-        try:
-            runner = importlib.import_module("hil.bench.runner")
-        except ModuleNotFoundError as err:
-            if err.name not in ("hil.bench.runner", "hil.bench"):
-                raise
-            raise HilError(f"{config.file} has devices, but the bench runner "
-                           "(hil.bench.runner) is not installed in this version") from None
-        return int(runner.run_bench(config, args) or 0)
-    if args.fault:
-        raise ConfigError("--fault", "used with a config that has devices (a bench run)",
-                          args.fault[0], config.file)
+        from hil.bench.runner import RunOptions, run_bench
+
+        return run_bench(config, RunOptions(out=args.out, no_live=args.no_live,
+                                            no_figures=args.no_figures, faults=faults))
     from hil.config.loader import to_data
     from hil.data.report import RunData, draw_figures
     from hil.data.rundir import RunStatus, read_metrics
@@ -195,6 +200,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from hil.sim.compare import inputs_table, run_comparison, table1
 
     config = _load(args, _cli_overrides(args))
+    validate(config)
     console, err_console = Console(), Console(stderr=True)
     out_dir = _out_dir(args, f"{config.name}-compare")
     err_console.print(f"comparison directory: {out_dir}", markup=False)
@@ -233,27 +239,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     from hil.config.loader import to_yaml
 
     config = _load(args)
+    validate(config)
     lines = check_devices(config)
-    if config.faults or config.devices:
-        try:
-            faults = importlib.import_module("hil.bench.faults")
-        except ModuleNotFoundError:
-            faults = None
-        if faults is not None:
-            try:
-                faults.load_faults(config.faults, [], config.devices)
-            except ConfigError as err:
-                raise err.with_file(config.file) from None
-    if config.devices and "bench" in config.sections:
-        try:
-            settings = importlib.import_module("hil.bench.settings")
-        except ModuleNotFoundError:
-            settings = None
-        if settings is not None:
-            try:
-                settings.check_settings(settings.settings_of(config.bench), list(config.devices))
-            except ConfigError as err:
-                raise err.with_file(config.file) from None
     if args.resolved:
         sys.stdout.write(to_yaml(config))
         return 0
@@ -261,6 +248,15 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(f"{config.file}: valid: {scenario}")
     for line in lines:
         print(f"  {line}")
+    return 0
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    """``hil schema``: every config key with its type, unit, bounds, default and meaning, as
+    Markdown (``docs/config.md`` is this output)."""
+    from hil.config.reference import reference_markdown
+
+    sys.stdout.write(reference_markdown())
     return 0
 
 
@@ -356,7 +352,7 @@ def cmd_emulate(args: argparse.Namespace) -> int:
             model = emulator_model(spec.url)
             try:
                 cls = emulator_class(str(model), f"devices.{name}.url")
-                emulator = cls.from_options(name, spec.options.get("emulator", {}))
+                emulator = cls.from_options(name, spec.emulator)
             except ConfigError as err:
                 raise err.with_file(config.file) from None
             running.append(emulator)
@@ -399,6 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``hil`` and its sub-commands."""
     parser = argparse.ArgumentParser(
         prog="hil", description="Hardware-in-the-loop bench for AUV path following.")
+    parser.add_argument("--version", action="version", version=f"hil {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="run a config: simulation, or the bench if it has devices")
@@ -427,6 +424,9 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--resolved", action="store_true",
                        help="print the resolved config (every default) as YAML")
     check.set_defaults(handler=cmd_check)
+
+    schema_cmd = sub.add_parser("schema", help="the reference of every config key (Markdown)")
+    schema_cmd.set_defaults(handler=cmd_schema)
 
     report = sub.add_parser("report", help="(re)draw the figures of a run directory (and "
                             "rebuild the metrics of a killed run)")

@@ -28,7 +28,8 @@ class ActuatorSpec:
     propeller: PropellerParams = field(default_factory=PropellerParams, metadata={
         "doc": "propeller geometry and coefficients (plant.propeller)"})
     rudder: RudderParams = field(default_factory=lambda: BENCH_RUDDER, metadata={
-        "doc": "rudder geometry and coefficients (plant.rudder)"})
+        "doc": "rudder geometry and coefficients (plant.rudder)",
+        "derived": {"max_angle_rad": "devices.rudder.limits.angle_rad"}})
 
     def forces(self, speed_rad_s: float, angle_rad: float, u: float) -> tuple[float, float]:
         """(thrust [N], yaw moment [N m]) on the hull from the shaft speed [rad/s] and the

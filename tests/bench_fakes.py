@@ -98,6 +98,9 @@ class LagEmulator:
     injected."""
 
     FAULTS: ClassVar[FaultTable] = FaultTable("lagemu")
+    Options: ClassVar[type[Any] | None] = None   # options passed as the plain mapping
+    DERIVED: ClassVar[Mapping[str, str]] = {}
+    backend: ClassVar[str] = "lag"
 
     def __init__(self, name: str, signal: str) -> None:
         self.name = name
@@ -106,7 +109,7 @@ class LagEmulator:
         self.started = False
 
     @classmethod
-    def from_options(cls, name: str, options: Mapping[str, Any] | None) -> LagEmulator:
+    def from_options(cls, name: str, options: Any) -> LagEmulator:
         return cls(name, str(dict(options or {}).get("signal", "angle_rad")))
 
     def planned_url(self) -> str:

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from types import SimpleNamespace
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller.allocation import V90_RATED_SPEED_RAD_S, Allocation
+from controller.allocation import Allocation
+from drivers.s7.v90 import RATED_SPEED_RAD_S
 from hil.bench.actuation import actuator_physics, build_allocation
 from hil.config.loader import resolve
 from plant import propeller, rudder
@@ -114,25 +115,30 @@ def test_the_angle_limit_never_exceeds_the_rudder_travel_or_stall() -> None:
 
 
 def test_built_from_the_config_sections_and_device_limits() -> None:
-    spec = ActuatorSpec(rudder=RudderParams.for_moment_limit(400.0, 1.0))
-    devices = {"propeller": SimpleNamespace(options={"limits": {"max_speed_rad_s": 250.0}}),
-               "rudder": SimpleNamespace(options={"url": "emu://sm150",
-                                                  "limits": {"angle_rad": 0.3}})}
-    config = SimpleNamespace(sections={"actuators": spec}, devices=devices)
+    moment_rudder = RudderParams.for_moment_limit(400.0, 1.0)
+    given = {k: v for k, v in dataclasses.asdict(moment_rudder).items() if k != "max_angle_rad"}
+    config = resolve({"actuators": {"rudder": given}, "devices": {
+        "propeller": {"url": "emu://v90", "limits": {"max_speed_rad_s": 250.0}},
+        "rudder": {"url": "emu://sm150", "limits": {"angle_rad": 0.3}}}})
     alloc = build_allocation(config)
+    assert actuator_physics(config) is config.actuators
     assert alloc.max_speed_rad_s == 250.0 and alloc.max_angle_rad == 0.3
-    assert alloc.rudder == spec.rudder and actuator_physics(config) is spec
-    # a section given in the file, and no limits: the defaults
-    plain = resolve({"actuators": {"propeller": {"diameter_m": 0.3}}})
-    assert actuator_physics(plain).propeller == PropellerParams(diameter_m=0.3)
-    assert build_allocation(plain).propeller == PropellerParams(diameter_m=0.3)
-    assert build_allocation(plain).max_speed_rad_s == V90_RATED_SPEED_RAD_S
-    assert build_allocation(plain).max_angle_rad == BENCH_RUDDER.effective_limit_rad
+    # the rudder's physics is the section's, its travel the device's (given once)
+    assert alloc.rudder == dataclasses.replace(moment_rudder, max_angle_rad=0.3)
+    # a section given as plain mappings, and no devices: the defaults
+    plain_config = resolve({"actuators": {"propeller": {"diameter_m": 0.3}}})
+    assert actuator_physics(plain_config).propeller == PropellerParams(diameter_m=0.3)
+    plain = build_allocation(plain_config)
+    assert plain.propeller == PropellerParams(diameter_m=0.3)
+    assert plain.max_speed_rad_s == RATED_SPEED_RAD_S
+    assert plain.max_angle_rad == RudderParams().effective_limit_rad
+    assert Allocation().max_speed_rad_s == math.inf  # no drive limit unless one is given
 
 
 def test_the_default_bench_rudder_reaches_the_papers_yaw_moment_limit_at_u_d() -> None:
     alloc = build_allocation(resolve({}))
     assert actuator_physics(resolve({})) == ActuatorSpec()
+    assert alloc.rudder == BENCH_RUDDER
     assert alloc.moment_limit_nm(1.0) == pytest.approx(400.0, rel=1e-9)
     assert alloc.angle_setpoint(400.0, 1.0) == pytest.approx(alloc.max_angle_rad)
     # the plant's own default rudder would give a twentieth of it

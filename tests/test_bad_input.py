@@ -87,6 +87,7 @@ def _config_at(bench: Bench, tmp_path: Path, edit: Callable[[dict[str, Any]], No
     data["devices"]["propeller"]["url"] = bench.s7_url
     data["devices"]["rudder"]["url"] = bench.servo_url
     data["duration_s"] = 1.0
+    data["metrics"] = {"window_start_s": 0.0, "window_end_s": 1.0}  # inside the 1 s run
     if edit is not None:
         edit(data)
     path = tmp_path / "bench.yaml"
@@ -131,10 +132,14 @@ def _set(path: str, value: Any) -> Callable[[dict[str, Any]], None]:
 CONFIG_CASES: list[tuple[str, Callable[[dict[str, Any]], None], tuple[str, ...], str]] = [
     ("unknown top-level key", _set("devicez", {}), (), "'devicez'"),
     ("unknown nested key", _set("bench.control_rate", 100), (), "'bench.control_rate'"),
-    ("wrong type", _set("bench.control_rate_hz", "fast"), (), "'bench.control_rate_hz'"),
+    ("wrong type", _set("controller.rate_hz", "fast"), (), "'controller.rate_hz'"),
     ("out-of-range gain", _set("controller.proposed.k_x", -1.0), (),
      "'controller.proposed.k_x'"),
-    ("out-of-range rate", _set("bench.control_rate_hz", 1e6), (), "'bench.control_rate_hz'"),
+    ("out-of-range rate", _set("controller.rate_hz", 1e6), (), "'controller.rate_hz'"),
+    ("moved rate", _set("bench.control_rate_hz", 100.0), (), "'controller.rate_hz'"),
+    ("moved duration", _set("bench.duration_s", 5.0), (), "given as 'duration_s'"),
+    ("moved travel", _set("actuators.rudder.max_angle_rad", 0.5), (),
+     "'devices.rudder.limits.angle_rad'"),
     ("out-of-range heartbeat", _set("bench.heartbeat_timeout_s", 0.0), (),
      "'bench.heartbeat_timeout_s'"),
     ("unknown fault kind", lambda d: None, ("--fault", "controller:explode@t=1"),

@@ -4,7 +4,6 @@ loop; the end-to-end tests on the real emulators are in test_bench_run.py)."""
 from __future__ import annotations
 
 import os
-import types
 from pathlib import Path
 from typing import Any
 
@@ -14,8 +13,9 @@ import yaml
 from bench_fakes import ENTRY_POINTS
 from conftest import RegisterEntryPoint
 
-from hil.bench.runner import run_bench
-from hil.config.loader import resolve
+from hil.bench.runner import RunOptions, run_bench
+from hil.config.checks import validate
+from hil.config.loader import Config, resolve
 from hil.data.rundir import read_events, read_json
 
 
@@ -27,15 +27,17 @@ def lag_backend(entry_points: RegisterEntryPoint) -> None:
 
 
 def _config(duration_s: float, propeller: str = "lag://speed_rad_s?tau=0.05",
-            rudder: str = "lag://angle_rad?tau=0.03", **bench: Any) -> Any:
-    return resolve({"duration_s": duration_s,
+            rudder: str = "lag://angle_rad?tau=0.03", rate_hz: float = 100.0,
+            **bench: Any) -> Config:
+    return resolve({"duration_s": duration_s, "controller": {"rate_hz": rate_hz},
                     "devices": {"propeller": {"url": propeller}, "rudder": {"url": rudder}},
                     "bench": {"realtime": {"controller_fifo_priority": 0}, **bench}})
 
 
-def _run(config: Any, out: Path) -> int:
-    args = types.SimpleNamespace(out=str(out), no_live=True, no_figures=True)
-    return run_bench(config, args)
+def _run(config: Config, out: Path) -> int:
+    """What ``hil run`` does with a bench config: validate, then run."""
+    return run_bench(config, RunOptions(out=str(out), no_live=True, no_figures=True,
+                                        faults=validate(config)))
 
 
 def _ticks(run: Path) -> dict[str, np.ndarray]:
@@ -45,8 +47,8 @@ def _ticks(run: Path) -> dict[str, np.ndarray]:
 
 @pytest.mark.timeout(60)
 def test_a_short_run_completes_with_every_tick_recorded(tmp_path: Path) -> None:
-    config = _config(1.0, control_rate_hz=200.0, device_rates_hz={"rudder": 100.0})
-    assert config.scenario.controller.rate_hz == 1000.0  # the simulation's default
+    config = _config(1.0, rate_hz=200.0, device_rates_hz={"rudder": 100.0})
+    assert config.scenario.controller.rate_hz == config.bench.control_rate_hz == 200.0  # one
     code = _run(config, tmp_path)
     assert code == 0
     # the run directory records the rate the controller really ran at on the bench

@@ -11,7 +11,7 @@ from bench_fakes import LagDevice
 
 from hil.bench.exchange import BackgroundExchange, attempt
 from hil.bench.safety import OverrunStorm, close_all, make_safe
-from hil.bench.settings import BenchSettings, check_settings, settings_of
+from hil.bench.settings import BenchSettings, check_settings
 from hil.config.loader import resolve
 from hil.errors import ConfigError, DeviceConnectionError
 from hil.tick import SIM_ROW, bench_row
@@ -118,15 +118,28 @@ def test_an_overrun_storm_is_a_count_within_a_sliding_window() -> None:
     assert spread.add(1.8)
 
 
+DEVICES = {"propeller": {"url": "emu://v90"}, "rudder": {"url": "emu://sm150"}}
+
+
 def test_bench_settings_default_to_100_hz_and_validate_through_the_loader() -> None:
-    assert settings_of(None) == BenchSettings()
     assert BenchSettings().control_rate_hz == 100.0
-    config = resolve({"bench": {"control_rate_hz": 200, "device_rates_hz": {"rudder": 50}}})
-    settings = settings_of(config.bench)
+    bench = resolve({"devices": DEVICES})  # a bench config's rate defaults to 100 Hz
+    assert bench.bench == BenchSettings()
+    assert bench.scenario.controller.rate_hz == 100.0 == bench.bench.control_rate_hz
+    config = resolve({"controller": {"rate_hz": 200}, "devices": DEVICES,
+                      "bench": {"device_rates_hz": {"rudder": 50}}})
+    settings = config.bench
     assert settings.control_rate_hz == 200.0 and settings.device_divider("rudder") == 4
     assert settings.device_divider("propeller") == 1
-    with pytest.raises(ConfigError, match="'bench.control_rate_hz' must be"):
-        resolve({"bench": {"control_rate_hz": 0}})
+    with pytest.raises(ConfigError, match="'controller.rate_hz' must be"):
+        resolve({"controller": {"rate_hz": 0}, "devices": DEVICES})
+    with pytest.raises(ConfigError, match="'controller.rate_hz' must be .* to 2000"):
+        resolve({"controller": {"rate_hz": 5000}, "devices": DEVICES})  # beyond the bench's
+    with pytest.raises(ConfigError, match="'bench.control_rate_hz' must be left out: it is "
+                                          "derived from 'controller.rate_hz'"):
+        resolve({"bench": {"control_rate_hz": 200}})
+    with pytest.raises(ConfigError, match="'bench.duration_s' must be given as 'duration_s'"):
+        resolve({"bench": {"duration_s": 20}})
     with pytest.raises(ConfigError, match="bench.realtime.spin_u"):
         resolve({"bench": {"realtime": {"spin_u": 5}}})
 

@@ -13,6 +13,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from drivers.feetech.driver import SmsOptions
 from hil.cli import main
 from hil.config import loader as config_module
 from hil.config.loader import load_config, resolve, to_yaml
@@ -151,7 +152,9 @@ def test_set_takes_device_urls_with_query_strings(tmp_path: Path) -> None:
                                 "devices.rudder.emulator.id=2"])
     assert config.devices["propeller"].url == "s7://192.168.0.1?rack=0&slot=1"
     assert config.devices["rudder"].url == "/dev/ttyUSB0?baud=115200&id=1"
-    assert config.devices["rudder"].options == {"emulator": {"id": 2}}
+    # the options are the backend's, with every default; a real address ignores emulator:
+    assert config.devices["rudder"].options == SmsOptions()
+    assert config.devices["rudder"].emulator is None
 
 
 @settings(max_examples=60, deadline=None)
@@ -173,7 +176,7 @@ def test_later_set_wins_and_indexes_lists(tmp_path: Path) -> None:
 
 def test_resolved_config_round_trips(tmp_path: Path) -> None:
     source = write(tmp_path, "plant:\n  initial: {x: 3}\ndevices:\n  rudder:\n"
-                   "    url: emu://sm150\n    emulator: {id: 3}\n    limits: [1, 2]\n")
+                   "    url: emu://sm150\n    emulator: {id: 3}\n    limits: {angle_rad: 0.5}\n")
     config = load_config(source, ["limits.tau_r_max=300"])
     text = to_yaml(config)
     again = load_config(write(tmp_path, text, "resolved.yaml"))
@@ -183,15 +186,19 @@ def test_resolved_config_round_trips(tmp_path: Path) -> None:
     assert again.scenario.limits.tau_r_max == 300.0
     data = yaml.safe_load(text)
     assert data["plant"]["vehicle"]["m"] == 185.0  # defaults are written out
-    assert data["devices"]["rudder"] == {"url": "emu://sm150", "emulator": {"id": 3},
-                                         "limits": [1, 2]}
+    rudder = data["devices"]["rudder"]  # the driver's and the emulator's defaults written out
+    assert rudder["url"] == "emu://sm150" and rudder["limits"] == {"angle_rad": 0.5,
+                                                                   "rate_rad_s": 2.0}
+    assert rudder["emulator"]["id"] == 3 and rudder["emulator"]["slew_rate_rad_s"] == 4.0
+    assert rudder["direction"] == 1 and rudder["torque_on_open"] is True
+    assert again.devices["rudder"].emulator == config.devices["rudder"].emulator
 
 
 def test_check_resolved_prints_loadable_yaml(tmp_path: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["check", str(PAPER), "--resolved", "--set", "duration_s=7"]) == 0
+    assert main(["check", str(PAPER), "--resolved", "--set", "duration_s=70"]) == 0
     data = yaml.safe_load(capsys.readouterr().out)
-    assert data["duration_s"] == 7.0
+    assert data["duration_s"] == 70.0
     assert data["controller"]["proposed"]["k_chi_r"] == 50.0
 
 

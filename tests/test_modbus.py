@@ -446,7 +446,7 @@ def test_hil_check_sums_each_serial_line_including_the_feetech_bus() -> None:
     # the SMS rudder: 31 bytes at 115200 baud, 2.8 ms: too long for 500 Hz
     with pytest.raises(ConfigError, match=r"rudder needs 2\.79 ms .* \(187500 baud would"):
         check_devices(load_config(configs / "v90_sm150.yaml",
-                                  ["bench.control_rate_hz=500"]))
+                                  ["controller.rate_hz=500"]))
     with pytest.raises(ConfigError, match=r"propeller needs .* at 19200 baud \(57600 baud"):
         check_devices(load_config(configs / "v90modbus_sm150.yaml", [
             "devices.propeller.url=modbus+rtu:///dev/ttyUSB0?baud=19200&unit=1"]))

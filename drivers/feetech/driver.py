@@ -1,14 +1,10 @@
 """The rudder: a Feetech SMS servo (SM150) on a serial bus, commanded in radians.
 
 URL: any pyserial URL or path with ``baud`` and ``id`` in the query, e.g.
-``/dev/ttyUSB0?baud=115200&id=1``. Options (the ``devices.NAME`` mapping):
-
-- ``zero_offset_rad``: servo angle (from encoder count 2048) at rudder centre [rad], default 0
-- ``direction``: +1 or -1, rudder angle sign against servo angle
-- ``limits``: ``angle_rad`` (+- travel, default 0.61) and ``rate_rad_s`` (default 2.0)
-- ``retries`` (default 1), ``timeout_margin_s`` (default 0.005), ``byte_order`` (``little``)
-- ``torque_on_open`` (default true: hold the present angle with torque on after ``open``)
-- ``model_number`` (expected at address 3-4; default: any)
+``/dev/ttyUSB0?baud=115200&id=1``. Options (the ``devices.NAME`` mapping): :class:`SmsOptions`,
+whose fields say their units, bounds and defaults (``hil schema`` lists them): the rudder's
+``zero_offset_rad`` and ``direction``, ``limits`` (travel ``angle_rad``, slew ``rate_rad_s``),
+``retries``, ``timeout_margin_s``, ``byte_order``, ``torque_on_open``, ``model_number``, ``echo``.
 
 One tick (``exchange``) is one write of the bus: a SYNC WRITE of the goal position (never
 answered) followed by a READ of present position, speed and load, and one 12-byte reply.
@@ -27,8 +23,8 @@ import os
 import select
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Any, ClassVar
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal
 from urllib.parse import parse_qsl
 
 import serial
@@ -60,13 +56,10 @@ from drivers.feetech.memory import (
     VOLTAGE_UNIT_V,
 )
 from drivers.feetech.protocol import ChecksumError, ServoError, WrongIdError
+from drivers.schema import field_doc, options_of
 from drivers.wire import LineUse
 
 QUERY_KEYS = ("baud", "id")
-OPTION_KEYS = ("url", "emulator", "zero_offset_rad", "direction", "limits", "retries",
-               "timeout_margin_s", "byte_order", "torque_on_open", "model_number", "echo",
-               "protocol")
-LIMIT_KEYS = ("angle_rad", "rate_rad_s")
 MAX_RETURN_DELAY_S = 254 * RETURN_DELAY_UNIT_S
 BITS_PER_BYTE = 10
 """8N1: start bit, 8 data bits, stop bit."""
@@ -95,6 +88,42 @@ class ReplyTimeoutError(DeviceTimeoutError):
     kind = "timeout"
 
 
+@dataclass(frozen=True)
+class SmsLimits:
+    """What the driver enforces on the angle setpoint before it reaches the wire."""
+
+    angle_rad: float = field_doc(0.61, "+- rudder travel (35 deg); also the allocation's rudder "
+                                 "angle limit", "rad", above=0.0, max=math.pi - 1e-9)
+    rate_rad_s: float = field_doc(2.0, "slew-rate limit of the setpoint", "rad/s", above=0.0,
+                                  max=1e3)
+
+
+@dataclass(frozen=True)
+class SmsOptions:
+    """The options of a Feetech SMS servo (``devices.NAME`` beside ``url``)."""
+
+    zero_offset_rad: float = field_doc(
+        0.0, "servo angle (from encoder count 2048) at rudder centre", "rad", min=-math.pi,
+        max=math.pi)
+    direction: int = field_doc(1, "rudder angle sign against servo angle", "",
+                               choices=(1, -1))
+    limits: SmsLimits = field(default_factory=SmsLimits, metadata={
+        "doc": "setpoint limits enforced before the wire"})
+    retries: int = field_doc(1, "retries of a missing or bad reply within one exchange", "",
+                             min=0, max=10)
+    timeout_margin_s: float = field_doc(0.005, "added to the computed reply time", "s",
+                                        above=0.0, max=1.0)
+    byte_order: Literal["little", "big"] = field_doc("little", "'little' (SMS/STS) or 'big' "
+                                                     "(SCS)")
+    torque_on_open: bool = field_doc(True, "hold the present angle with torque on after open "
+                                     "(hil probe opens with it off)")
+    model_number: int | None = field_doc(None, "expected model number at address 3-4 (null: "
+                                         "any)", "", min=0, max=65535)
+    echo: bool = field_doc(False, "the adapter hears its own transmission (single-wire TTL, "
+                           "RS-485 with RE low)")
+    protocol: Literal["sms"] = field_doc("sms", "the servo's protocol (this backend: 'sms')")
+
+
 @dataclass(frozen=True, slots=True)
 class SmsServoConfig:
     """What ``from_url`` understood of the URL and the options."""
@@ -120,16 +149,12 @@ class SmsServoConfig:
         return CENTRE_COUNTS + self.zero_offset_rad / RAD_PER_COUNT
 
 
-def _number(name: str, key: str, value: Any, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) \
-            or (positive and value <= 0):
-        raise ConfigError(f"devices.{name}.{key}",
-                          "a positive number" if positive else "a finite number", value)
-    return float(value)
-
-
-def parse_config(url: str, name: str, options: Mapping[str, Any]) -> SmsServoConfig:
-    """Check the URL and options of a servo; ConfigError on the first mistake."""
+def parse_config(url: str, name: str, options: SmsOptions | Mapping[str, Any] | None
+                 ) -> SmsServoConfig:
+    """Check the URL and options of a servo (:class:`SmsOptions` or its mapping, built with
+    :func:`drivers.schema.build`); ConfigError on the first mistake."""
+    opts: SmsOptions = options_of(SmsOptions, options, f"devices.{name}",
+                                  ignore=("url", "emulator"))
     port, _, query = url.partition("?")
     if not port:
         raise ConfigError(f"devices.{name}.url", "a serial port or pyserial URL", url)
@@ -150,54 +175,13 @@ def parse_config(url: str, name: str, options: Mapping[str, Any]) -> SmsServoCon
                           f"a baud rate among {', '.join(map(str, BAUD_RATES))}", baud)
     if not 0 <= servo_id <= 253:
         raise ConfigError(f"devices.{name}.url", "a servo id 0..253", servo_id)
-    for key in options:
-        if key not in OPTION_KEYS:
-            raise ConfigError(f"devices.{name}.{key}",
-                              f"absent: accepted keys are {', '.join(OPTION_KEYS)}", key)
-    if options.get("protocol", "sms") != "sms":
-        raise ConfigError(f"devices.{name}.protocol", "'sms' for this backend",
-                          options["protocol"])
-    limits = options.get("limits", {}) or {}
-    if not isinstance(limits, Mapping):
-        raise ConfigError(f"devices.{name}.limits", "a mapping with angle_rad and rate_rad_s",
-                          limits)
-    for key in limits:
-        if key not in LIMIT_KEYS:
-            raise ConfigError(f"devices.{name}.limits.{key}",
-                              f"absent: accepted keys are {', '.join(LIMIT_KEYS)}", key)
-    direction = options.get("direction", 1)
-    if direction not in (1, -1) or isinstance(direction, bool):
-        raise ConfigError(f"devices.{name}.direction", "+1 or -1", direction)
-    retries = options.get("retries", 1)
-    if isinstance(retries, bool) or not isinstance(retries, int) or not 0 <= retries <= 10:
-        raise ConfigError(f"devices.{name}.retries", "an integer 0..10", retries)
-    byte_order = options.get("byte_order", "little")
-    if byte_order not in ("little", "big"):
-        raise ConfigError(f"devices.{name}.byte_order", "'little' (SMS/STS) or 'big' (SCS)",
-                          byte_order)
-    torque_on_open = options.get("torque_on_open", True)
-    echo = options.get("echo", False)
-    for key, flag in (("torque_on_open", torque_on_open), ("echo", echo)):
-        if not isinstance(flag, bool):
-            raise ConfigError(f"devices.{name}.{key}", "true or false", flag)
-    model_number = options.get("model_number")
-    if model_number is not None and (isinstance(model_number, bool)
-                                     or not isinstance(model_number, int)):
-        raise ConfigError(f"devices.{name}.model_number", "an integer or null", model_number)
-    angle = _number(name, "limits.angle_rad", limits.get("angle_rad", 0.61), positive=True)
-    if angle >= math.pi:
-        raise ConfigError(f"devices.{name}.limits.angle_rad", "less than pi", angle)
+    angle = opts.limits.angle_rad
     config = SmsServoConfig(
-        port=port, baud=baud, servo_id=servo_id,
-        zero_offset_rad=_number(name, "zero_offset_rad", options.get("zero_offset_rad", 0.0)),
-        direction=int(direction), angle_limit_rad=angle,
-        rate_limit_rad_s=_number(name, "limits.rate_rad_s", limits.get("rate_rad_s", 2.0),
-                                 positive=True),
-        retries=retries,
-        timeout_margin_s=_number(name, "timeout_margin_s",
-                                 options.get("timeout_margin_s", 0.005), positive=True),
-        byte_order=byte_order, torque_on_open=torque_on_open, model_number=model_number,
-        echo=echo)
+        port=port, baud=baud, servo_id=servo_id, zero_offset_rad=opts.zero_offset_rad,
+        direction=opts.direction, angle_limit_rad=angle,
+        rate_limit_rad_s=opts.limits.rate_rad_s, retries=opts.retries,
+        timeout_margin_s=opts.timeout_margin_s, byte_order=opts.byte_order,
+        torque_on_open=opts.torque_on_open, model_number=opts.model_number, echo=opts.echo)
     travel = angle / RAD_PER_COUNT
     low, high = config.centre_counts - travel, config.centre_counts + travel
     if low < 0 or high > COUNTS_PER_TURN - 1:
@@ -243,11 +227,13 @@ class SmsServo(Servo):
         self._in_exchange = False
         self.identity: dict[str, Any] = {}
 
+    Options: ClassVar[type[Any] | None] = SmsOptions
+
     @classmethod
-    def from_url(cls, url: str, name: str, options: Mapping[str, Any] | None = None
+    def from_url(cls, url: str, name: str, options: SmsOptions | Mapping[str, Any] | None = None
                  ) -> SmsServo:
         """Parse and check the URL and options (no I/O)."""
-        return cls(url, name, parse_config(url, name, dict(options or {})))
+        return cls(url, name, parse_config(url, name, options))
 
     # -- the Servo contract ----------------------------------------------------------------
 

@@ -7,12 +7,14 @@ and reply each take their turn on the half-duplex line), and a servo's motion: s
 acceleration limits, the goal speed and acceleration registers, a deadband, an optional hinge
 moment as load, and voltage / temperature / overload error bits. ``inject`` adds bus faults.
 
-Options (the ``emulator:`` mapping of a device): see :data:`OPTIONS`.
+Options (the ``emulator:`` mapping of a device): :class:`SmsEmulatorOptions`. In a config the
+byte order and the echo are the driver's (:data:`SmsServoEmulator.DERIVED`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import multiprocessing
 import os
 import select
@@ -20,10 +22,10 @@ import threading
 import time
 import tty
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar, Literal
 
 from drivers.contracts import Emulator
-from drivers.errors import ConfigError
 from drivers.faultkinds import FaultTable, Param
 from drivers.feetech import protocol as sms
 from drivers.feetech.memory import (
@@ -41,27 +43,45 @@ from drivers.feetech.memory import (
 )
 from drivers.feetech.protocol import Instruction, Packet, ServoError
 from drivers.feetech.servo_model import ServoModel, ServoParams
+from drivers.schema import field_doc, options_of
 
-OPTIONS: Mapping[str, tuple[type, Any, str]] = {
-    "id": (int, 1, "servo id 0..253"),
-    "baud": (int, 115_200, "baud rate whose wire time is emulated"),
-    "return_delay_us": (float, 0.0, "return delay [us] (0: the minimum, min_return_delay_us)"),
-    "min_return_delay_us": (float, 20.0, "what a return delay of 0 costs [us]"),
-    "slew_rate_rad_s": (float, 4.0, "top speed of the output shaft [rad/s]"),
-    "acceleration_rad_s2": (float, 60.0, "acceleration limit [rad/s^2]"),
-    "response_level": (int, 1, "0: answer READ and PING only; 1: answer every request"),
-    "deadband_counts": (int, 1, "position error the servo does not correct [counts]"),
-    "initial_position_rad": (float, 0.0, "shaft angle at start, from the encoder centre [rad]"),
-    "hinge_moment": (bool, False, "add the hinge moment set by set_hinge_moment to the load"),
-    "stall_torque_nm": (float, 14.7, "torque at 100 % load [N m] (SM150: 150 kg cm)"),
-    "viscous_nm_s": (float, 0.3, "viscous friction of the gear train [N m s/rad]"),
-    "voltage_v": (float, 12.0, "supply voltage [V]"),
-    "temperature_c": (float, 30.0, "motor temperature [C]"),
-    "model_number": (int, REGISTERS["model_number"].default, "value at address 3-4"),
-    "byte_order": (str, "little", "'little' (SMS/STS) or 'big' (SCS)"),
-    "echo": (bool, False, "send every received byte back at once, as an echoing adapter"),
-}
-"""Accepted options: name -> (type, default, meaning)."""
+
+@dataclass(frozen=True)
+class SmsEmulatorOptions:
+    """The pty servo model behind ``emu://sm150`` (the ``emulator:`` mapping)."""
+
+    id: int = field_doc(1, "servo id", "", min=0, max=253)
+    baud: int = field_doc(115_200, "baud rate whose wire time is emulated", "baud",
+                          choices=BAUD_RATES)
+    return_delay_us: float = field_doc(0.0, "return delay (0: the minimum, "
+                                       "min_return_delay_us)", "us", min=0.0, max=508.0)
+    min_return_delay_us: float = field_doc(20.0, "what a return delay of 0 costs", "us",
+                                           min=0.0, max=1e4)
+    slew_rate_rad_s: float = field_doc(4.0, "top speed of the output shaft", "rad/s",
+                                       above=0.0, max=1e3)
+    acceleration_rad_s2: float = field_doc(60.0, "acceleration limit", "rad/s^2", above=0.0,
+                                           max=1e6)
+    response_level: int = field_doc(1, "0: answer READ and PING only; 1: answer every request",
+                                    "", min=0, max=1)
+    deadband_counts: int = field_doc(1, "position error the servo does not correct", "counts",
+                                     min=0, max=255)
+    initial_position_rad: float = field_doc(0.0, "shaft angle at start, from the encoder "
+                                            "centre", "rad", min=-math.pi, max=math.pi)
+    hinge_moment: bool = field_doc(False, "add the hinge moment set by set_hinge_moment to the "
+                                   "load")
+    stall_torque_nm: float = field_doc(14.7, "torque at 100 % load (SM150: 150 kg cm)", "N m",
+                                       above=0.0, max=1e3)
+    viscous_nm_s: float = field_doc(0.3, "viscous friction of the gear train", "N m s/rad",
+                                    min=0.0, max=1e3)
+    voltage_v: float = field_doc(12.0, "supply voltage", "V", min=0.0, max=100.0)
+    temperature_c: float = field_doc(30.0, "motor temperature", "C", min=-50.0, max=200.0)
+    model_number: int = field_doc(REGISTERS["model_number"].default, "value at address 3-4",
+                                  "", min=0, max=65535)
+    byte_order: Literal["little", "big"] = field_doc("little", "'little' (SMS/STS) or 'big' "
+                                                     "(SCS)")
+    echo: bool = field_doc(False, "send every received byte back at once, as an echoing "
+                           "adapter")
+
 
 ERROR_BIT_NAMES: Mapping[str, ServoError] = {
     "voltage": ServoError.VOLTAGE, "angle_sensor": ServoError.ANGLE_SENSOR,
@@ -84,44 +104,21 @@ _REG = REGISTERS
 _GOAL = _REG["goal_position"].address
 
 
-def _option(name: str, options: Mapping[str, Any], key: str) -> Any:
-    kind, default, meaning = OPTIONS[key]
-    value = options.get(key, default)
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
-        raise ConfigError(f"devices.{name}.emulator.{key}", f"a {kind.__name__}: {meaning}",
-                          value)
-    return value
-
-
 class SmsServoEmulator:
     """One SMS servo on an emulated RS-485 line (a pty). Thread-safe accessors."""
 
-    def __init__(self, name: str, options: Mapping[str, Any]) -> None:
+    Options: ClassVar[type[Any] | None] = SmsEmulatorOptions
+    DERIVED: ClassVar[Mapping[str, str]] = {"byte_order": "byte_order", "echo": "echo"}
+    """Options a config takes from the driver's options (emulator option -> driver option)."""
+    backend: ClassVar[str] = "feetech"
+    """The backend (registry key) that drives this emulator."""
+
+    def __init__(self, name: str, options: SmsEmulatorOptions | Mapping[str, Any] | None = None
+                 ) -> None:
         self.name = name
-        unknown = sorted(set(options) - set(OPTIONS))
-        if unknown:
-            raise ConfigError(f"devices.{name}.emulator.{unknown[0]}",
-                              f"one of {', '.join(OPTIONS)}", unknown[0])
-        opt = {key: _option(name, options, key) for key in OPTIONS}
-        if opt["byte_order"] not in ("little", "big"):
-            raise ConfigError(f"devices.{name}.emulator.byte_order", "'little' or 'big'",
-                              opt["byte_order"])
-        if not 0 <= opt["id"] <= 253:
-            raise ConfigError(f"devices.{name}.emulator.id", "an id 0..253", opt["id"])
-        if opt["baud"] not in BAUD_RATES:
-            raise ConfigError(f"devices.{name}.emulator.baud",
-                              f"one of {', '.join(map(str, BAUD_RATES))}", opt["baud"])
-        for key, low, high in (("response_level", 0, 1), ("deadband_counts", 0, 255),
-                               ("return_delay_us", 0.0, 508.0)):
-            if not low <= opt[key] <= high:
-                raise ConfigError(f"devices.{name}.emulator.{key}", f"in {low}..{high}",
-                                  opt[key])
-        for key in ("slew_rate_rad_s", "acceleration_rad_s2", "stall_torque_nm"):
-            if not opt[key] > 0:
-                raise ConfigError(f"devices.{name}.emulator.{key}", "a positive number",
-                                  opt[key])
+        checked: SmsEmulatorOptions = options_of(SmsEmulatorOptions, options,
+                                                 f"devices.{name}.emulator")
+        opt = {f.name: getattr(checked, f.name) for f in fields(checked)}
         self._order: sms.ByteOrder = opt["byte_order"]
         self._min_delay_s = opt["min_return_delay_us"] * 1e-6
         self._stall_nm = opt["stall_torque_nm"]
@@ -161,10 +158,11 @@ class SmsServoEmulator:
         self.url: str | None = None
 
     @classmethod
-    def from_options(cls, name: str, options: Mapping[str, Any] | None = None
+    def from_options(cls, name: str, options: SmsEmulatorOptions | Mapping[str, Any] | None = None
                      ) -> SmsServoEmulator:
-        """Build from the device's ``emulator:`` mapping (no I/O); ConfigError if invalid."""
-        return cls(name, dict(options or {}))
+        """Build from the device's ``emulator:`` options (:class:`SmsEmulatorOptions` or its
+        mapping; no I/O); ConfigError if invalid."""
+        return cls(name, options)
 
     # -- lifecycle --------------------------------------------------------------------------
 

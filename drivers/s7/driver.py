@@ -1,12 +1,12 @@
 """The S7 driver for the propeller: a SINAMICS V90 behind an S7-1200, over python-snap7's client.
 
-URL ``s7://HOST[:PORT]?rack=0&slot=1`` (port 102 by default). Options (the ``devices.NAME``
-mapping)::
+URL ``s7://HOST[:PORT]?rack=0&slot=1`` (port 102 by default; HOST an IP address or a host
+name). Options (the ``devices.NAME`` mapping): :class:`S7Options`, whose fields say their units,
+bounds and defaults (``hil schema`` lists them)::
 
     tags: ...                        # the DB layout (drivers.s7.tags); default: the bench map
     limits: {max_speed_rad_s: 314.16, max_accel_rad_s2: 1000}   # enforced before the wire
-    heartbeat: {timeout_s: 0.5, period_s: 0}   # PLC counter unchanged > timeout: link dead;
-                                     # the PC counter advances every exchange (or every period_s)
+    heartbeat: {timeout_s: 0.5, period_s: 0}   # the link's timeout, both ways (see below)
     timeout_s: 0.05                  # default bound of one exchange [s]
     reconnect: {enabled: true, initial_delay_s: 0.1, max_delay_s: 5, connect_timeout_s: 1}
 
@@ -27,12 +27,14 @@ from ZSW1 bits 2 and 3).
 from __future__ import annotations
 
 import contextlib
+import ipaddress
 import math
 import re
 import socket
 import time
 from collections.abc import Mapping
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 from urllib.parse import parse_qsl, urlsplit
 
 import snap7
@@ -53,12 +55,11 @@ from drivers.errors import (
     ProtocolError,
 )
 from drivers.s7 import profidrive as pd
-from drivers.s7.config import flag, mapping, number, only_keys
 from drivers.s7.plc import HEARTBEAT_MASK
-from drivers.s7.tags import Block, TagMap
-from drivers.s7.v90 import RPM
+from drivers.s7.tags import Block, TagMap, TagsOptions
+from drivers.s7.v90 import RATED_SPEED_RAD_S
+from drivers.schema import field_doc, options_of
 
-OPTIONS = ("url", "emulator", "tags", "limits", "heartbeat", "timeout_s", "reconnect")
 URL_FORM = "s7://HOST[:PORT]?rack=R&slot=S (rack 0..7, slot 0..31; S7-1200: rack=0&slot=1)"
 POLL_S = 0.002
 """Pause between the exchanges of :meth:`S7Drive.enable` and friends while they wait [s]."""
@@ -67,6 +68,68 @@ _S7_CODE = re.compile(r"\(0x([0-9a-fA-F]{2})\)")
 _NO_OBJECT, _OUT_OF_RANGE = 0x0A, 0x05
 _HINT = ("on a real S7-1200: a global DB with 'Optimized block access' off, PUT/GET allowed "
          "in the CPU's protection settings")
+
+
+@dataclass(frozen=True)
+class S7Limits:
+    """What the driver enforces on the speed setpoint before it reaches the wire."""
+
+    max_speed_rad_s: float = field_doc(
+        RATED_SPEED_RAD_S, "largest |speed setpoint| sent (default the V90's rated 3000 rpm); "
+        "also the allocation's propeller speed limit", "rad/s", above=0.0, max=1e4)
+    max_accel_rad_s2: float | None = field_doc(
+        1000.0, "largest slope of the setpoint (null: none; the drive's own ramp is below)",
+        "rad/s^2", above=0.0, max=1e7)
+
+
+@dataclass(frozen=True)
+class S7Heartbeat:
+    """The link's supervision, both ways: the PC declares the link dead when the PLC's counter
+    stops changing for ``timeout_s``, and the PLC program (the emulator's, and the one
+    ``docs/s7_v90.md`` sketches) stops the drive when the PC's counter stops as long."""
+
+    timeout_s: float = field_doc(0.5, "a heartbeat unchanged this long: the link is dead", "s",
+                                 above=0.0, max=3600.0)
+    period_s: float = field_doc(0.0, "the PC counter advances every exchange (0) or every "
+                                "period_s, at most timeout_s / 2", "s", min=0.0, max=1800.0)
+
+    def __post_init__(self) -> None:
+        if self.period_s > self.timeout_s / 2:
+            raise ConfigError("period_s", f"at most timeout_s / 2 = {self.timeout_s / 2:g} s",
+                              self.period_s)
+
+
+@dataclass(frozen=True)
+class S7Reconnect:
+    """What happens to a lost connection: later exchanges reconnect with exponential backoff."""
+
+    enabled: bool = field_doc(True, "reconnect a lost connection (off: the loss ends the run)")
+    initial_delay_s: float = field_doc(0.1, "first backoff delay", "s", min=0.0, max=3600.0)
+    max_delay_s: float = field_doc(5.0, "largest backoff delay (at least initial_delay_s)", "s",
+                                   min=0.0, max=3600.0)
+    connect_timeout_s: float = field_doc(1.0, "bound of one connection attempt", "s",
+                                         above=0.0, max=60.0)
+
+    def __post_init__(self) -> None:
+        if self.max_delay_s < self.initial_delay_s:
+            raise ConfigError("max_delay_s", f"at least initial_delay_s "
+                              f"({self.initial_delay_s:g} s)", self.max_delay_s)
+
+
+@dataclass(frozen=True)
+class S7Options:
+    """The options of an S7 device (``devices.NAME`` beside ``url``)."""
+
+    tags: TagsOptions = field(default_factory=TagsOptions, metadata={
+        "doc": "the DB layout: command block (PC -> PLC) and status block (PLC -> PC)"})
+    limits: S7Limits = field(default_factory=S7Limits, metadata={
+        "doc": "setpoint limits enforced before the wire"})
+    heartbeat: S7Heartbeat = field(default_factory=S7Heartbeat, metadata={
+        "doc": "the link's heartbeat supervision"})
+    timeout_s: float = field_doc(0.05, "default bound of one exchange", "s", above=0.0,
+                                 max=60.0)
+    reconnect: S7Reconnect = field(default_factory=S7Reconnect, metadata={
+        "doc": "reconnection of a lost connection"})
 
 
 class S7Drive(Telegram1Control, Drive):
@@ -117,43 +180,28 @@ class S7Drive(Telegram1Control, Drive):
 
     # -- construction from config (no I/O) --------------------------------------------------------
 
+    Options: ClassVar[type[Any] | None] = S7Options
+
     @classmethod
-    def from_url(cls, url: str, name: str, options: Mapping[str, Any] | None = None
-                 ) -> S7Drive:
-        """Parse ``url`` and the device's options; refuses unknown ones; does no I/O."""
+    def from_url(cls, url: str, name: str,
+                 options: S7Options | Mapping[str, Any] | None = None) -> S7Drive:
+        """Parse ``url`` and the device's options (:class:`S7Options`, or its YAML mapping,
+        which is built with :func:`drivers.schema.build`); refuses unknown ones; no I/O."""
         key = f"devices.{name}"
-        opts = mapping(options, key)
-        only_keys(opts, OPTIONS, key)
+        opts: S7Options = options_of(S7Options, options, key, ignore=("url", "emulator"))
         host, port, rack, slot = _parse_url(url, f"{key}.url")
-        limits = mapping(opts.get("limits"), f"{key}.limits")
-        only_keys(limits, ("max_speed_rad_s", "max_accel_rad_s2"), f"{key}.limits")
-        accel = limits.get("max_accel_rad_s2", 1000.0)
-        heartbeat = mapping(opts.get("heartbeat"), f"{key}.heartbeat")
-        only_keys(heartbeat, ("timeout_s", "period_s"), f"{key}.heartbeat")
-        hb_timeout = number(heartbeat, "timeout_s", f"{key}.heartbeat", 0.5, low=0, high=3600,
-                            low_open=True)
-        hb_period = number(heartbeat, "period_s", f"{key}.heartbeat", 0.0, low=0,
-                           high=hb_timeout / 2)
-        rec = mapping(opts.get("reconnect"), f"{key}.reconnect")
-        only_keys(rec, ("enabled", "initial_delay_s", "max_delay_s", "connect_timeout_s"),
-                  f"{key}.reconnect")
-        initial = number(rec, "initial_delay_s", f"{key}.reconnect", 0.1, low=0, high=3600)
         return cls(
             url, name, host=host, port=port, rack=rack, slot=slot,
-            tags=TagMap.from_options(opts.get("tags"), f"{key}.tags"),
-            max_speed_rad_s=number(limits, "max_speed_rad_s", f"{key}.limits", 3000 * RPM,
-                                   low=0, high=1e4, low_open=True),
-            max_accel_rad_s2=None if accel is None else number(
-                limits, "max_accel_rad_s2", f"{key}.limits", 1000.0, low=0, high=1e7,
-                low_open=True),
-            heartbeat_timeout_s=hb_timeout, heartbeat_period_s=hb_period,
-            timeout_s=number(opts, "timeout_s", key, 0.05, low=0, high=60, low_open=True),
-            reconnect=flag(rec, "enabled", f"{key}.reconnect", True),
-            initial_delay_s=initial,
-            max_delay_s=number(rec, "max_delay_s", f"{key}.reconnect", max(5.0, initial),
-                               low=initial, high=3600),
-            connect_timeout_s=number(rec, "connect_timeout_s", f"{key}.reconnect", 1.0, low=0,
-                                     high=60, low_open=True))
+            tags=TagMap.from_options(opts.tags, f"{key}.tags"),
+            max_speed_rad_s=opts.limits.max_speed_rad_s,
+            max_accel_rad_s2=opts.limits.max_accel_rad_s2,
+            heartbeat_timeout_s=opts.heartbeat.timeout_s,
+            heartbeat_period_s=opts.heartbeat.period_s,
+            timeout_s=opts.timeout_s,
+            reconnect=opts.reconnect.enabled,
+            initial_delay_s=opts.reconnect.initial_delay_s,
+            max_delay_s=opts.reconnect.max_delay_s,
+            connect_timeout_s=opts.reconnect.connect_timeout_s)
 
     # -- what a bench engineer calls --------------------------------------------------------------
 
@@ -457,6 +505,9 @@ def _parse_url(url: str, key: str) -> tuple[str, int, int, int]:
         raise ConfigError(key, URL_FORM, url) from None
     if parts.scheme.lower() != "s7" or not parts.hostname or parts.path not in ("", "/"):
         raise ConfigError(key, URL_FORM, url)
+    if not _valid_host(parts.hostname):
+        raise ConfigError(key, f"{URL_FORM} with HOST an IPv4/IPv6 address or a host name",
+                          url)
     query = dict(parse_qsl(parts.query, keep_blank_values=True))
     unknown = sorted(set(query) - {"rack", "slot"})
     if unknown:
@@ -468,6 +519,23 @@ def _parse_url(url: str, key: str) -> tuple[str, int, int, int]:
             raise ConfigError(f"{key}.{name}", f"an integer in [0, {high}]", raw)
         values[name] = int(raw)
     return parts.hostname, port, values["rack"], values["slot"]
+
+
+_HOST_LABEL = re.compile(r"^(?!-)[a-z0-9-]{1,63}(?<!-)$", re.IGNORECASE)
+
+
+def _valid_host(host: str) -> bool:
+    """An IP address, or a host name of valid labels that does not look like a dotted-quad
+    (``999.1.1.1`` is a mistyped address, not a name)."""
+    try:
+        ipaddress.ip_address(host)
+        return True
+    except ValueError:
+        pass
+    labels = host.rstrip(".").split(".")
+    if all(label.isdigit() for label in labels):
+        return False
+    return len(host) <= 253 and all(_HOST_LABEL.match(label) for label in labels)
 
 
 def _s7_code(err: Exception) -> int | None:

@@ -2,20 +2,22 @@
 the PLC program and the emulated V90 (:mod:`drivers.s7.plc`, :mod:`drivers.s7.v90`) running on
 a scan cycle in a thread.
 
-Options (the ``emulator:`` mapping under the device; all optional)::
+Options (the ``emulator:`` mapping under the device; all optional): :class:`V90EmulatorOptions`::
 
     port: 0                     # TCP port; 0 = a free one
     scan_ms: 2                  # PLC scan cycle [ms]
-    heartbeat_timeout_s: 0.5    # PC heartbeat supervision
     speed_time_constant_s: 0.05 # speed loop as a first-order lag
     ramp_up_s: 1.0              # p1120, 0 -> max speed; ramp_down_s p1121; ramp_off3_s p1135
     max_speed_rad_s: 314.16     # p1082 (3000 rpm); reference_speed_rad_s p2000 (default: same)
     max_torque_nm: 40           # inertia_kg_m2: 0.01
     load_torque: false          # true: the propeller's Q(n) loads the shaft
     propeller: {diameter_m: 0.2, ...}   # plant.propeller.PropellerParams fields
-    tags: ...                   # the tag map, if the driver's is not the default one
     sto_active: false           # true: STO terminals open, the drive stays in "switching on
                                 # inhibited" (ZSW1 bit 6) and never enables
+
+In a config the PLC program's heartbeat timeout and the tag map are the driver's
+(``heartbeat.timeout_s``, ``tags``: :data:`V90Emulator.DERIVED`), so the two ends of the link
+cannot disagree; built directly (tests), they are options of their own.
 
 Faults (``inject(kind, **params)``): declared with their parameters in
 :attr:`V90Emulator.FAULTS` (``cpu_stop``, ``drive_fault``, ``heartbeat_freeze``,
@@ -38,6 +40,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from snap7.datatypes import S7Area
@@ -47,11 +50,10 @@ from snap7.type import SrvArea, SrvEvent
 from drivers.contracts import Emulator
 from drivers.errors import ConfigError, DeviceConnectionError
 from drivers.faultkinds import FaultTable, Param
-from drivers.s7.config import flag, integer, mapping, number, only_keys
-from drivers.s7.drive_options import load_propeller, v90_params
 from drivers.s7.plc import PlcProgram
-from drivers.s7.tags import TagMap
-from drivers.s7.v90 import V90Drive, V90Params
+from drivers.s7.tags import TagMap, TagsOptions
+from drivers.s7.v90 import RATED_SPEED_RAD_S, V90Drive, V90Params
+from drivers.schema import field_doc, options_of
 from plant.propeller import PropellerParams, load_torque_nm
 
 HOST = "127.0.0.1"
@@ -62,9 +64,50 @@ HOST = "127.0.0.1"
 # the driver reports them, so the server's own log stays silent unless the user configures one.
 logging.getLogger("snap7.server").addHandler(logging.NullHandler())
 
-OPTIONS = ("port", "host", "scan_ms", "heartbeat_timeout_s", "speed_time_constant_s", "ramp_up_s",
-           "ramp_down_s", "ramp_off3_s", "max_speed_rad_s", "reference_speed_rad_s",
-           "max_torque_nm", "inertia_kg_m2", "load_torque", "propeller", "tags", "sto_active")
+
+
+@dataclass(frozen=True)
+class V90EmulatorOptions:
+    """The soft-PLC and the V90 model behind ``emu://v90`` (the ``emulator:`` mapping)."""
+
+    port: int = field_doc(0, "TCP port to listen on (0: a free one)", "", min=0, max=65535)
+    host: str = field_doc(HOST, "IP address to listen on (another than 127.0.0.1 exposes the "
+                          "emulator to the network)")
+    scan_ms: float = field_doc(2.0, "PLC scan cycle", "ms", min=0.1, max=1000.0)
+    heartbeat_timeout_s: float = field_doc(
+        0.5, "the PLC program stops the drive (OFF1) when the PC's heartbeat stops this long",
+        "s", above=0.0, max=3600.0)
+    speed_time_constant_s: float = field_doc(0.05, "the drive's closed speed loop, first order",
+                                             "s", min=0.0, max=10.0)
+    ramp_up_s: float = field_doc(1.0, "ramp-function generator 0 -> max speed (p1120)", "s",
+                                 min=0.0, max=3600.0)
+    ramp_down_s: float = field_doc(1.0, "and back (p1121): the OFF1 ramp", "s", min=0.0,
+                                   max=3600.0)
+    ramp_off3_s: float = field_doc(0.2, "OFF3 quick-stop ramp (p1135)", "s", min=0.0,
+                                   max=3600.0)
+    max_speed_rad_s: float = field_doc(RATED_SPEED_RAD_S, "the drive's speed limit (p1082)",
+                                       "rad/s", above=0.0, max=1e4)
+    reference_speed_rad_s: float | None = field_doc(
+        None, "reference speed of NSOLL_A/NIST_A (p2000; null: max_speed_rad_s)", "rad/s",
+        above=0.0, max=1e4)
+    max_torque_nm: float = field_doc(40.0, "torque limit", "N m", above=0.0, max=1e4)
+    inertia_kg_m2: float = field_doc(0.01, "rotor, propeller and entrained water", "kg m^2",
+                                     above=0.0, max=100.0)
+    load_torque: bool = field_doc(False, "the propeller's torque Q(n) loads the shaft")
+    sto_active: bool = field_doc(False, "STO terminals open: the drive stays in 'switching on "
+                                 "inhibited' (ZSW1 bit 6) and never enables")
+    propeller: PropellerParams = field(default_factory=PropellerParams, metadata={
+        "doc": "the propeller whose torque loads the shaft (plant.propeller)"})
+    tags: TagsOptions = field(default_factory=TagsOptions, metadata={
+        "doc": "the DB layout the PLC hosts"})
+
+    def __post_init__(self) -> None:
+        try:
+            ipaddress.ip_address(self.host)
+        except ValueError:
+            raise ConfigError("host", "an IP address to listen on (default 127.0.0.1; another "
+                              "address exposes the emulator to the network)", self.host) from None
+
 
 _DURATION = Param(float, 0.0, 1e6)
 """A timed fault's duration [s]; absent or 0: until ``clear``."""
@@ -174,21 +217,33 @@ class V90Emulator:
         self._write_count = 0
         self._writes_lock = threading.Lock()   # not the model's: a write never waits a scan
 
+    Options: ClassVar[type[Any] | None] = V90EmulatorOptions
+    DERIVED: ClassVar[Mapping[str, str]] = {"heartbeat_timeout_s": "heartbeat.timeout_s",
+                                         "tags": "tags"}
+    """Options a config takes from the driver's options (emulator option -> driver option)."""
+    backend: ClassVar[str] = "s7"
+    """The backend (registry key) that drives this emulator."""
+
     @classmethod
-    def from_options(cls, name: str, options: Mapping[str, Any] | None) -> V90Emulator:
-        """Build from the device's ``emulator:`` mapping; checks it, does no I/O."""
+    def from_options(cls, name: str, options: V90EmulatorOptions | Mapping[str, Any] | None
+                     ) -> V90Emulator:
+        """Build from the device's ``emulator:`` options (:class:`V90EmulatorOptions` or its
+        mapping); checks them, does no I/O."""
         key = f"devices.{name}.emulator"
-        opts = mapping(options, key)
-        only_keys(opts, OPTIONS, key)
-        params = v90_params(opts, key)
-        propeller = load_propeller(opts, key)
-        return cls(name, TagMap.from_options(opts.get("tags"), f"{key}.tags"), params,
-                   port=integer(opts, "port", key, 0, low=0, high=65535),
-                   host=_host(opts, key),
-                   scan_s=number(opts, "scan_ms", key, 2.0, low=0.1, high=1000) / 1000.0,
-                   heartbeat_timeout_s=number(opts, "heartbeat_timeout_s", key, 0.5, low=0,
-                                              high=3600, low_open=True),
-                   propeller=propeller, sto_active=flag(opts, "sto_active", key, False))
+        opts: V90EmulatorOptions = options_of(V90EmulatorOptions, options, key)
+        params = V90Params(
+            max_speed_rad_s=opts.max_speed_rad_s,
+            reference_speed_rad_s=(opts.max_speed_rad_s if opts.reference_speed_rad_s is None
+                                   else opts.reference_speed_rad_s),
+            ramp_up_s=opts.ramp_up_s, ramp_down_s=opts.ramp_down_s,
+            ramp_off3_s=opts.ramp_off3_s, speed_time_constant_s=opts.speed_time_constant_s,
+            inertia_kg_m2=opts.inertia_kg_m2, max_torque_nm=opts.max_torque_nm)
+        return cls(name, TagMap.from_options(opts.tags, f"{key}.tags"), params,
+                   port=opts.port, host=str(ipaddress.ip_address(opts.host)),
+                   scan_s=opts.scan_ms / 1000.0,
+                   heartbeat_timeout_s=opts.heartbeat_timeout_s,
+                   propeller=opts.propeller if opts.load_torque else None,
+                   sto_active=opts.sto_active)
 
     # -- life cycle -------------------------------------------------------------------------
 
@@ -421,17 +476,6 @@ class V90Emulator:
                     "link_active": p.link_active, "link_lost": p.link_lost,
                     "cpu_running": p.cpu_running, "plc_heartbeat": p.heartbeat,
                     "faults": sorted(self._until)}
-
-
-def _host(opts: Mapping[str, Any], key: str) -> str:
-    """The ``host`` option: the IP address to listen on (default loopback)."""
-    value = opts.get("host", HOST)
-    try:
-        return str(ipaddress.ip_address(value))
-    except ValueError:
-        raise ConfigError(f"{key}.host", "an IP address to listen on (default 127.0.0.1; "
-                          "another address exposes the emulator to the network)",
-                          value) from None
 
 
 _CONTRACT: type[Emulator] = V90Emulator

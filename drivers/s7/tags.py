@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
 from drivers.errors import ConfigError
-from drivers.s7.config import integer, mapping, number, only_keys
+from drivers.schema import field_doc, options_of
 
 MAX_BLOCK_BYTES = 200
 """Largest block that fits one S7 PDU of 240 bytes (the S7-1200's) with its headers."""
@@ -173,6 +173,38 @@ _DEFAULT: dict[str, dict[str, dict[str, Any]]] = {
 
 
 @dataclass(frozen=True)
+class TagSpec:
+    """One tag of ``devices.NAME.tags.<command|status>``: where it lives and how it is encoded."""
+
+    db: int = field(metadata={"doc": "data block number", "min": 1, "max": 65535})
+    offset: int = field(metadata={"doc": "byte offset in the DB (even for INT, WORD, DINT)",
+                                  "unit": "byte", "min": 0, "max": 65535})
+    type: str = field(metadata={"doc": "S7 type: " + ", ".join(t.name for t in S7Type)})
+    bit: int | None = field_doc(None, "bit number of a BOOL tag (only BOOL tags have one)",
+                                min=0, max=7)
+    scale: float = field_doc(1.0, "SI value = raw * scale (non-zero)")
+
+
+def _default_block(direction: str) -> dict[str, TagSpec]:
+    return {name: TagSpec(**spec) for name, spec in _DEFAULT[direction].items()}
+
+
+@dataclass(frozen=True)
+class TagsOptions:
+    """The ``tags:`` option: the tags of the command block (PC -> PLC) and of the status block
+    (PLC -> PC), by name; the default is the bench's layout (``docs/s7_v90.md``)."""
+
+    command: dict[str, TagSpec] = field(
+        default_factory=lambda: _default_block("command"),
+        metadata={"doc": "tags the PC writes each tick (one DB; needs "
+                         + ", ".join(REQUIRED["command"]) + ")"})
+    status: dict[str, TagSpec] = field(
+        default_factory=lambda: _default_block("status"),
+        metadata={"doc": "tags the PC reads each tick (one DB; needs "
+                         + ", ".join(REQUIRED["status"]) + ")"})
+
+
+@dataclass(frozen=True)
 class TagMap:
     """The two blocks of a device: what the PC writes and what it reads each tick."""
 
@@ -181,19 +213,16 @@ class TagMap:
 
     @classmethod
     def from_options(cls, raw: Any, key: str) -> TagMap:
-        """Parse and check the YAML tag map at ``key`` (None: the default bench map)."""
-        if raw is None:
-            return default_tag_map()
-        raw = mapping(raw, key)
-        only_keys(raw, ("command", "status"), key)
+        """Parse and check the tag map at ``key``: a :class:`TagsOptions`, its YAML mapping, or
+        None (the default bench map)."""
+        options: TagsOptions = options_of(TagsOptions, raw, key)
         blocks = {}
         for direction in ("command", "status"):
             where = f"{key}.{direction}"
-            if direction not in raw:
+            section: dict[str, TagSpec] = getattr(options, direction)
+            tags = tuple(_tag(name, spec, f"{where}.{name}") for name, spec in section.items())
+            if not tags:
                 raise ConfigError(where, "a mapping of tags (name: {db, offset, type})")
-            section = mapping(raw[direction], where)
-            tags = tuple(_parse_tag(name, spec, f"{where}.{name}")
-                         for name, spec in section.items())
             _check_block(direction, tags, where)
             blocks[direction] = Block(direction, tags)
         return cls(blocks["command"], blocks["status"])
@@ -208,37 +237,26 @@ class TagMap:
 
 def default_tag_map() -> TagMap:
     """The bench's map (``docs/s7_v90.md``): command block DB10.DBB0-7, status DB11.DBB0-19."""
-    return TagMap.from_options(_DEFAULT, "tags")
+    return TagMap.from_options(None, "tags")
 
 
-def _parse_tag(name: str, spec: Any, key: str) -> Tag:
-    spec = mapping(spec, key)
-    only_keys(spec, ("db", "offset", "type", "bit", "scale"), key)
-    if "db" not in spec or "offset" not in spec or "type" not in spec:
-        raise ConfigError(key, "a mapping with db, offset and type", dict(spec))
-    type_name = spec["type"]
+def _tag(name: str, spec: TagSpec, key: str) -> Tag:
+    """The :class:`Tag` of a checked :class:`TagSpec` (the checks across its fields)."""
     try:
-        s7type = S7Type[str(type_name).upper()]
+        s7type = S7Type[str(spec.type).upper()]
     except KeyError:
         raise ConfigError(f"{key}.type", f"one of {', '.join(t.name for t in S7Type)}",
-                          type_name) from None
-    db = integer(spec, "db", key, 0, low=1, high=65535)
-    offset = integer(spec, "offset", key, 0, low=0, high=65535)
-    if s7type is S7Type.BOOL:
-        if "bit" not in spec:
-            raise ConfigError(f"{key}.bit", "a bit number 0..7 for a BOOL tag")
-        bit = integer(spec, "bit", key, 0, low=0, high=7)
-    elif "bit" in spec:
-        raise ConfigError(f"{key}.bit", "absent (only BOOL tags have a bit)", spec["bit"])
-    else:
-        bit = 0
-    scale = number(spec, "scale", key, 1.0)
-    if scale == 0.0:
-        raise ConfigError(f"{key}.scale", "a non-zero number", scale)
-    if s7type is not S7Type.REAL and s7type is not S7Type.BOOL and offset % 2:
+                          spec.type) from None
+    if s7type is S7Type.BOOL and spec.bit is None:
+        raise ConfigError(f"{key}.bit", "a bit number 0..7 for a BOOL tag")
+    if s7type is not S7Type.BOOL and spec.bit is not None:
+        raise ConfigError(f"{key}.bit", "absent (only BOOL tags have a bit)", spec.bit)
+    if spec.scale == 0.0:
+        raise ConfigError(f"{key}.scale", "a non-zero number", spec.scale)
+    if s7type is not S7Type.REAL and s7type is not S7Type.BOOL and spec.offset % 2:
         raise ConfigError(f"{key}.offset", "an even byte offset (S7 words start on even bytes)",
-                          offset)
-    return Tag(str(name), db, offset, s7type, bit, scale)
+                          spec.offset)
+    return Tag(str(name), spec.db, spec.offset, s7type, spec.bit or 0, spec.scale)
 
 
 def _check_block(direction: str, tags: tuple[Tag, ...], key: str) -> None:

@@ -35,6 +35,10 @@ from drivers.s7 import profidrive as pd
 RPM = math.pi / 30.0
 """rad/s per rpm."""
 
+RATED_SPEED_RAD_S = 3000.0 * RPM
+"""Rated speed of the V90's 1FL6 motor, 3000 rpm [rad/s]: the drive's p1082 and the driver's
+default speed limit (the one place it is written)."""
+
 SUBSTEP_S = 0.001
 MAX_STEP_S = 0.5
 """A longer step (the VM paused) is integrated as this much: the drive does not run away."""
@@ -57,8 +61,8 @@ class V90Params:
     """Drive and shaft parameters; defaults are a V90 with a 1FL6 motor of about 3.5 kW driving
     the bench propeller (``docs/s7_v90.md``). Speeds [rad/s], times [s], torques [N m]."""
 
-    max_speed_rad_s: float = 3000.0 * RPM       # p1082
-    reference_speed_rad_s: float = 3000.0 * RPM  # p2000: NSOLL_A / NIST_A 0x4000 = 100 %
+    max_speed_rad_s: float = RATED_SPEED_RAD_S       # p1082
+    reference_speed_rad_s: float = RATED_SPEED_RAD_S  # p2000: NSOLL_A / NIST_A 0x4000 = 100 %
     ramp_up_s: float = 1.0                       # p1120, 0 -> max speed
     ramp_down_s: float = 1.0                     # p1121, max speed -> 0
     ramp_off3_s: float = 0.2                     # p1135, OFF3 quick stop

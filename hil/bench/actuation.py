@@ -1,14 +1,14 @@
 """The bench's two maps between generalised inputs and actuator signals, built from a
 resolved config:
 
-- the plant's actuator physics (:class:`plant.actuators.ActuatorSpec`, the ``actuators:``
-  section, its defaults without one): reported propeller speed and rudder angle, at surge
+- the plant's actuator physics (:class:`plant.actuators.ActuatorSpec`, the config's
+  ``actuators:`` section, whose rudder travel the loader takes from
+  ``devices.rudder.limits.angle_rad``): reported propeller speed and rudder angle, at surge
   speed u -> the thrust and yaw moment that act on the vehicle;
 - the controller's allocation (:class:`controller.allocation.Allocation`), that physics'
   inverse: thrust tau_u [N] and yaw moment tau_r [N m] -> propeller speed and rudder angle
-  setpoints, saturated to the devices' limits (``devices.propeller.limits.max_speed_rad_s``,
-  ``devices.rudder.limits.angle_rad``; without them the drive's rated speed and the rudder's
-  own travel).
+  setpoints, saturated to the devices' limits (``devices.propeller.limits.max_speed_rad_s``;
+  without a propeller device the V90's rated speed) and the rudder's travel.
 
 Both get plain numbers from here, so the plant applies exactly the physics the allocation
 inverts.
@@ -16,33 +16,27 @@ inverts.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING
 
-from controller.allocation import V90_RATED_SPEED_RAD_S, Allocation
-from hil.bench.layout import PROPELLER, RUDDER
+from controller.allocation import Allocation
+from drivers.s7.v90 import RATED_SPEED_RAD_S
+from hil.bench.settings import PROPELLER, device_limit
 from plant.actuators import ActuatorSpec
 
+if TYPE_CHECKING:
+    from hil.config.loader import Config
 
-def actuator_physics(config: Any) -> ActuatorSpec:
+
+def actuator_physics(config: Config) -> ActuatorSpec:
     """The ``actuators:`` section of a resolved config (the defaults without one)."""
-    spec = config.sections.get("actuators")
-    return spec if isinstance(spec, ActuatorSpec) else ActuatorSpec()
+    return config.actuators
 
 
-def device_limit(devices: Mapping[str, Any], name: str, key: str) -> float | None:
-    """``devices.NAME.limits.KEY`` of a resolved config's devices, or None."""
-    device = devices.get(name)
-    limits = (getattr(device, "options", None) or {}).get("limits")
-    value = limits.get(key) if isinstance(limits, Mapping) else None
-    return None if value is None else float(value)
-
-
-def build_allocation(config: Any) -> Allocation:
-    """The allocation of a resolved config: its actuator physics, inverted within the
-    devices' limits."""
+def build_allocation(config: Config) -> Allocation:
+    """The :class:`Allocation` of a resolved config: its actuator physics, inverted within the
+    propeller device's speed limit and the rudder's travel (the device's limit)."""
     physics = actuator_physics(config)
-    max_speed = device_limit(config.devices, PROPELLER, "max_speed_rad_s")
+    propeller = config.devices.get(PROPELLER)
+    max_speed = None if propeller is None else device_limit(propeller)
     return Allocation(physics.propeller, physics.rudder,
-                      V90_RATED_SPEED_RAD_S if max_speed is None else max_speed,
-                      device_limit(config.devices, RUDDER, "angle_rad"))
+                      RATED_SPEED_RAD_S if max_speed is None else max_speed)

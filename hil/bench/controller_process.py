@@ -163,7 +163,7 @@ class ControlLoop:
         from drivers.registry import open_device
 
         for name, spec in self.job.config.devices.items():
-            device = open_device(spec.url, name, spec.options)
+            device = open_device(spec.url, name, spec.options, spec.emulator)
             self.devices[name] = device
             device.open()
             wanted = DEVICE_SIGNALS.get(name)

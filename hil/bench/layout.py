@@ -17,10 +17,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil.bench.settings import BENCH_DEVICES, BenchSettings
 from hil.tick import ANGLE_ACTUAL, SPEED_ACTUAL
+
+if TYPE_CHECKING:
+    from hil.config.loader import Config
 
 PROPELLER, RUDDER = BENCH_DEVICES
 """Device names under ``devices:`` of the propeller drive (its signal ``speed_rad_s``) and the
@@ -73,8 +76,8 @@ class ShmNames:
 class BenchJob:
     """What a bench child process needs: picklable, passed at spawn."""
 
-    config: Any
-    """The resolved :class:`hil.config.loader.Config`."""
+    config: Config
+    """The resolved configuration."""
     settings: BenchSettings
     shm: ShmNames
     duration_s: float

@@ -17,6 +17,7 @@ import time
 import traceback
 from array import array
 from multiprocessing.connection import Connection
+from typing import TYPE_CHECKING, cast
 
 from hil.bench.actuation import actuator_physics
 from hil.bench.child import enter_child
@@ -28,6 +29,9 @@ from hil.realtime.clock import (
     cpu_index,
 )
 from hil.realtime.shm import SeqlockBlock, WordBlock
+
+if TYPE_CHECKING:
+    from plant.params import State
 from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, VEHICLE_STATE, pack_state
 
 GO_POLL_S = 0.001
@@ -111,7 +115,8 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
         t = clock.cycle * dt
         injected = words.f[i_nonfinite]
         if injected:  # fault injection: a value put into the surge speed u
-            state = tuple(injected if i == i_u else x for i, x in enumerate(state))
+            state = cast("State", tuple(injected if i == i_u else x
+                                        for i, x in enumerate(state)))
         u_m_s = state[i_u]
         d = disturbance(t, u_m_s, state[i_v], state[i_r])
         pack_state(out, t, state, d, tau_u, tau_r)

@@ -105,18 +105,30 @@ def select_devices(devices: Mapping[str, DeviceSpec], only: str | None
     return {only: devices[only]}
 
 
-def _passive(spec: DeviceSpec) -> dict[str, Any]:
-    """The device's options with what its driver declares keeps ``open()`` from moving
-    anything (:attr:`drivers.base.Device.passive_options`: a servo would otherwise switch its
-    torque on to hold the present angle)."""
-    backend, _ = driver_class(spec.url, spec.name, spec.options)
-    return {**spec.options, **backend.passive_options}
+def _passive(spec: DeviceSpec) -> tuple[object, object]:
+    """The device's (options, emulator options) with what its driver declares keeps
+    ``open()`` from moving anything (:attr:`drivers.base.Device.passive_options`: a servo would
+    otherwise switch its torque on to hold the present angle)."""
+    import dataclasses
+
+    from drivers.registry import device_options
+
+    options, emulator = spec.options, spec.emulator
+    if options is None:
+        checked = device_options(spec.name, spec.url, {})
+        options, emulator = checked.options, checked.emulator
+    passive = dict(driver_class(spec.url, spec.name).passive_options)
+    if dataclasses.is_dataclass(options) and not isinstance(options, type):
+        options = dataclasses.replace(options, **passive)
+    elif isinstance(options, Mapping):
+        options = {**options, **passive}
+    return options, emulator
 
 
 def probe_device(spec: DeviceSpec) -> tuple[dict[str, Any], float]:
     """Open the device of ``spec``, probe it, close it. Returns the probe dict and how long
     ``probe()`` took [s]. Raises the driver's DeviceError."""
-    device = open_device(spec.url, spec.name, _passive(spec))
+    device = open_device(spec.url, spec.name, *_passive(spec))
     try:
         device.open()
         t0 = time.perf_counter()

@@ -8,49 +8,53 @@ exit code: 0 completed, 130 interrupted, 3 a device fault, 4 a safety stop, 2 a 
 
 from __future__ import annotations
 
-import dataclasses
 import signal
 import sys
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hil.bench.settings import BenchSettings, check_settings, settings_of
+from hil.bench.settings import BenchSettings
 from hil.bench.supervisor import Outcome, Supervisor
 from hil.data.record import RunRecorder, make_run_dir
 from hil.data.rundir import RunStatus
-from hil.errors import ConfigError
 from hil.tick import LATENESS, bench_row, device_latency_column
+
+if TYPE_CHECKING:
+    from hil.bench.dashboard import Dashboard
+    from hil.bench.faults import FaultSpec
+    from hil.config.loader import Config
 
 RUNS_DIR = "runs"
 
 
-def _arg(args: Any, name: str, default: Any = None) -> Any:
-    value = getattr(args, name, default) if args is not None else default
-    return default if value is None else value
+@dataclass(frozen=True)
+class RunOptions:
+    """How ``hil run`` runs a bench config (what the command line says beside the config)."""
+
+    out: str | None = None
+    """The run directory (default a new ``runs/<time>-<name>``)."""
+    no_live: bool = False
+    """No live dashboard."""
+    no_figures: bool = False
+    """Do not draw the figures."""
+    faults: list[FaultSpec] = field(default_factory=list)
+    """The validated faults (:func:`hil.config.checks.validate`: ``faults:`` and ``--fault``)."""
 
 
-def run_bench(config: Any, args: Any = None) -> int:
-    """Run ``config`` (a :class:`hil.config.loader.Config` with devices) on the bench in real time.
-
-    ``args`` is the CLI's namespace; used: ``out`` (the run directory; default a new
-    ``runs/<time>-<name>``), ``duration`` [s] (else ``bench.duration_s``, else the scenario's),
-    ``no_live``, ``fault`` (``--fault`` specs)."""
-    try:
-        settings = settings_of(config.bench)
-        check_settings(settings, list(config.devices))
-        faults = _faults(config, _arg(args, "fault", []))
-    except ConfigError as err:
-        _say(str(err.with_file(config.file) if not err.file else err))
-        return err.exit_code
-    config = _at_bench_rate(config, settings)
-    duration = float(_arg(args, "duration", settings.duration_s or config.scenario.duration_s))
-    out = _arg(args, "out")
-    if out:
-        run_dir = Path(out)
+def run_bench(config: Config, options: RunOptions | None = None) -> int:
+    """Run ``config`` (validated, with devices) on the bench in real time, for its
+    ``duration_s`` (``--duration`` already applied) at ``controller.rate_hz``; returns the exit
+    code."""
+    options = options or RunOptions()
+    settings = config.bench
+    duration = config.scenario.duration_s
+    if options.out:
+        run_dir = Path(options.out)
         run_dir.mkdir(parents=True, exist_ok=True)
     else:
         run_dir = make_run_dir(RUNS_DIR, config.name)
@@ -58,8 +62,8 @@ def run_bench(config: Any, args: Any = None) -> int:
 
     recorder = RunRecorder(run_dir, bench_row(list(config.devices)).names)
     recorder.write_config(to_yaml(config))
-    dashboard = _dashboard(config, args)
-    supervisor = Supervisor(config, settings, duration, recorder, faults,
+    dashboard = _dashboard(config, options.no_live)
+    supervisor = Supervisor(config, settings, duration, recorder, options.faults,
                             on_snapshot=dashboard.update if dashboard is not None else None)
 
     def on_sigint(signum: int, frame: FrameType | None) -> None:
@@ -87,7 +91,7 @@ def run_bench(config: Any, args: Any = None) -> int:
     recorder.event("finished", int(metrics["ticks"]), float(metrics["duration_s"]),
                    source="supervisor", status=outcome.status, reason=outcome.reason)
     recorder.finish(metrics)
-    if not _arg(args, "no_figures", False):
+    if not options.no_figures:
         _draw_figures(run_dir)
     _report(outcome, metrics, run_dir)
     return 0 if outcome.status == RunStatus.COMPLETED else (outcome.exit_code or 1)
@@ -112,20 +116,10 @@ def final_snapshot(last: Mapping[str, Any], metrics: Mapping[str, Any]) -> dict[
 
 
 
-def _faults(config: Any, cli_specs: list[str]) -> list[Any]:
-    if not config.faults and not cli_specs:
-        return []
-    from hil.bench.faults import load_faults
+def _dashboard(config: Config, no_live: bool) -> Dashboard | None:
+    from hil.bench.dashboard import Dashboard
 
-    return load_faults(config.faults, cli_specs, config.devices)
-
-
-def _dashboard(config: Any, args: Any) -> Any | None:
-    try:
-        from hil.bench.dashboard import Dashboard
-    except ImportError:
-        return None
-    dashboard = Dashboard.for_cli(f"hil bench: {config.name}", bool(_arg(args, "no_live", False)))
+    dashboard = Dashboard.for_cli(f"hil bench: {config.name}", no_live)
     return dashboard if dashboard.enabled else None
 
 
@@ -134,7 +128,7 @@ def _pct_us(values: np.ndarray, q: float) -> float | None:
     return round(float(np.percentile(values, q)), 1) if values.size else None
 
 
-def bench_metrics(config: Any, settings: BenchSettings, duration_s: float, outcome: Outcome,
+def bench_metrics(config: Config, settings: BenchSettings, duration_s: float, outcome: Outcome,
                   columns: tuple[str, ...]) -> dict[str, Any]:
     """``metrics.json`` of a bench run: status, timing, devices, and the simulation's
     metrics computed from the recorded ticks (``outcome.rows``, whose columns are
@@ -196,18 +190,6 @@ def _draw_figures(run_dir: Path) -> None:
         draw_bench_figures(run_dir)   # the semi-physical ones (Figures 13-15)
     except Exception as err:  # noqa: BLE001 - the run itself is complete and recorded
         _say(f"note: the figures of {run_dir} were not drawn ({err}); try hil report {run_dir}")
-
-
-def _at_bench_rate(config: Any, settings: BenchSettings) -> Any:
-    """The config as the bench runs it: the controller ticks at ``bench.control_rate_hz``, so
-    that is the ``controller.rate_hz`` the run directory records (``controller.rate_hz`` is
-    the faster-than-real-time simulation's rate, 1 kHz by default)."""
-    controller = config.scenario.controller
-    if controller.rate_hz == settings.control_rate_hz:
-        return config
-    scenario = dataclasses.replace(config.scenario, controller=dataclasses.replace(
-        controller, rate_hz=settings.control_rate_hz))
-    return dataclasses.replace(config, scenario=scenario)
 
 
 def _say(sentence: str) -> None:

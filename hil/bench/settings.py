@@ -1,17 +1,41 @@
-"""The ``bench:`` section of a config: rates, real-time settings, supervision and safety limits.
+"""The ``bench:`` section of a config: rates, real-time settings, supervision and safety limits,
+and the bench's device names (the one place they are written).
 
 Every field has a default, so a config needs no ``bench:`` section to run on emulators. The
-control rate here (default 100 Hz) is the bench's: ``controller.rate_hz`` is the rate of the
-faster-than-real-time simulation and is not used by the bench.
+control rate is ``controller.rate_hz`` (the loader fills :attr:`BenchSettings.control_rate_hz`
+from it); the run's length is ``duration_s`` (``hil run --duration`` overrides it).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
-BENCH_DEVICES = ("propeller", "rudder")
+if TYPE_CHECKING:
+    from hil.config.loader import DeviceSpec
+
+PROPELLER = "propeller"
+RUDDER = "rudder"
+BENCH_DEVICES = (PROPELLER, RUDDER)
 """The device names the bench exchanges with: the propeller's shaft speed, the rudder's angle."""
+
+DEVICE_LIMITS = {PROPELLER: "limits.max_speed_rad_s", RUDDER: "limits.angle_rad"}
+"""The option of each bench device that bounds its setpoint (|speed| [rad/s], |angle| [rad]):
+the driver enforces it and the allocation saturates to it."""
+
+
+def device_limit(spec: DeviceSpec) -> float | None:
+    """The setpoint bound of bench device ``spec`` (:data:`DEVICE_LIMITS`), read from its
+    backend's options; None when its backend has no such option."""
+    path = DEVICE_LIMITS.get(spec.name)
+    if path is None or spec.options is None:
+        return None
+    value: object = spec.options
+    for part in path.split("."):   # a declared Options object, or a backend's plain mapping
+        value = value.get(part) if isinstance(value, Mapping) else getattr(value, part, None)
+    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) \
+        else None
 
 
 def _f(default: Any, doc: str, unit: str = "", **limits: Any) -> Any:
@@ -49,15 +73,16 @@ class RealtimeSettings:
 class BenchSettings:
     """Rates, supervision and safety of a real-time bench run (``hil run`` with ``devices:``)."""
 
-    control_rate_hz: float = _f(100.0, "rate of the control tick (device exchange, recording)",
-                                "Hz", min=1.0, max=2000.0)
+    MOVED: ClassVar[Mapping[str, str]] = {"duration_s": "duration_s"}
+
+    control_rate_hz: float = _f(100.0, "rate of the control tick (device exchange, recording): "
+                                "controller.rate_hz, which the loader gives here", "Hz",
+                                min=1.0, max=2000.0)
     plant_rate_hz: float = _f(500.0, "rate at which the plant process integrates the vehicle",
                               "Hz", min=1.0, max=5000.0)
     device_rates_hz: dict[str, float] = field(default_factory=dict, metadata={
         "doc": "exchange rate per device name (default: every control tick); the control rate "
                "must be a whole multiple of it", "unit": "Hz"})
-    duration_s: float | None = _f(None, "length of the run (null: the scenario's duration_s)",
-                                  "s", min=0.0, max=1e6)
     acknowledge_faults: bool = _f(
         False, "acknowledge a fault a drive reports at the start (STW1 bit 7) before enabling "
         "it, with an event; off: a drive in fault ends the run before anything moves")
@@ -92,17 +117,6 @@ class BenchSettings:
         if rate is None:
             return 1
         return max(1, round(self.control_rate_hz / rate))
-
-
-def settings_of(section: Any) -> BenchSettings:
-    """The :class:`BenchSettings` of a config's ``bench`` section, whether the loader built it
-    (registered section), kept it as a mapping, or it is absent."""
-    if isinstance(section, BenchSettings):
-        return section
-    from hil.config import schema
-
-    built: BenchSettings = schema.build(BenchSettings, section, "bench")
-    return built
 
 
 def check_settings(settings: BenchSettings, device_names: list[str]) -> None:

@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from hil.data.record import RunRecorder
 from hil.data.rundir import RunStatus
 from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
 from hil.tick import FEEDBACK, LATENESS, STATE, bench_row, device_latency_column
+
+if TYPE_CHECKING:
+    from hil.config.loader import Config
 
 POLL_S = 0.05
 """Period of the supervisor's watch [s]: rows, events, liveness, dashboard."""
@@ -80,7 +83,7 @@ Snapshot = Callable[[Mapping[str, Any]], Any]
 class Supervisor:
     """Runs one bench (see the module docstring). ``run()`` returns the :class:`Outcome`."""
 
-    def __init__(self, config: Any, settings: BenchSettings, duration_s: float,
+    def __init__(self, config: Config, settings: BenchSettings, duration_s: float,
                  recorder: RunRecorder, faults: list[Any] | None = None,
                  on_snapshot: Snapshot | None = None) -> None:
         self.config = config
@@ -429,7 +432,7 @@ class Supervisor:
             if spec.url.lower().startswith("emu://"):
                 continue
             try:
-                device = open_device(spec.url, name, spec.options)
+                device = open_device(spec.url, name, spec.options, spec.emulator)
                 device.open()
             except Exception as err:  # noqa: BLE001 - try every device
                 self.event("safe_state_failed", device=name, error=str(err))

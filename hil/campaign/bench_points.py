@@ -11,13 +11,13 @@ stop) stops the campaign with :class:`BenchCampaignStopped`; Ctrl-C stops the ru
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import socket
 import uuid
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 from hil.campaign.point_run import (
@@ -31,7 +31,7 @@ from hil.campaign.point_run import (
     read_row,
 )
 from hil.campaign.points import Point
-from hil.config.loader import check_devices, resolve
+from hil.config.loader import resolve
 from hil.data.record import METRICS_FILE, read_json, write_json
 from hil.errors import ConfigError, DeviceError
 
@@ -43,9 +43,13 @@ class BenchCampaignStopped(DeviceError):
 
 
 def run_bench_points(base: Mapping[str, Any], file: str, points: Sequence[Point],
-                     out_dir: Path, on_done: Callable[[dict[str, Any]], None]) -> None:
-    """Run ``points`` on the bench one after the other; ``on_done(row)`` after each."""
-    from hil.bench.runner import run_bench
+                     out_dir: Path, on_done: Callable[[dict[str, Any]], None],
+                     file_duration_s: float | None = None) -> None:
+    """Run ``points`` on the bench one after the other; ``on_done(row)`` after each.
+    ``file_duration_s``: the config's own duration, before ``--duration`` (what each point's
+    metrics window and faults are checked against, unless the point sets ``duration_s``)."""
+    from hil.bench.runner import RunOptions, run_bench
+    from hil.config.checks import validate
 
     for point in points:
         final = point_dir(out_dir, point)
@@ -55,13 +59,15 @@ def run_bench_points(base: Mapping[str, Any], file: str, points: Sequence[Point]
         error = ""
         try:
             config = resolve(point_config_data(base, point), file)
-            check_devices(config)
+            if file_duration_s is not None and "duration_s" not in point.values:
+                config = dataclasses.replace(config, file_duration_s=file_duration_s)
+            faults = validate(config)  # what hil check and hil run check, for each point
         except ConfigError as err:
             code, error = err.exit_code, str(err.with_file(file) if not err.file else err)
             write_json(where / METRICS_FILE, {"status": ERROR, "error": error})
         else:
-            code = run_bench(config, SimpleNamespace(out=str(where), no_live=True,
-                                                     no_figures=True, fault=[], duration=None))
+            code = run_bench(config, RunOptions(out=str(where), no_live=True, no_figures=True,
+                                                faults=faults))
         if code == EXIT_INTERRUPTED:
             raise KeyboardInterrupt
         metrics = read_json(where / METRICS_FILE)

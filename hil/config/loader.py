@@ -1,18 +1,25 @@
-"""Load, override, validate and write back a bench configuration.
+"""Load, override, validate and write back a configuration: one typed tree, built once.
 
 A config file is one YAML mapping. Its top-level keys are the fields of
-:class:`~hil.config.scenario.Scenario` (plant, controller, path, ...), plus sections that are not
-part of the scenario:
+:class:`~hil.config.scenario.Scenario` (plant, controller, path, ...), plus:
 
-- ``devices:`` a mapping NAME -> {url: str, ...driver options}; the options are passed as they
-  are to the driver (``drivers.registry``), which validates them (:func:`check_devices`);
-- ``faults:`` a list, kept as it is for the fault injector;
-- any section registered in :data:`SECTIONS` (``bench:`` for the real-time settings): built
-  into its dataclass and validated like the scenario; an unregistered known section is kept
-  as a plain mapping.
+- ``bench:`` the real-time settings (:class:`hil.bench.settings.BenchSettings`);
+- ``actuators:`` the propeller and rudder physics of the bench
+  (:class:`plant.actuators.ActuatorSpec`);
+- ``devices:`` a mapping NAME -> {url: str, emulator: {...}, ...driver options}: the options
+  are built into the backend's declared ``Options`` dataclass, the ``emulator:`` mapping into
+  the emulator's (:func:`drivers.registry.device_options`), each with its defaults;
+- ``faults:`` a list, checked by the fault injector (:func:`hil.config.checks.validate`);
+- any section registered in :data:`SECTIONS`, built into its dataclass.
 
-Every mistake is a :class:`~hil.errors.ConfigError` whose message names the file, the dotted
-key path and what was expected.
+The layers, in order of precedence: the YAML file, then ``--set KEY=VALUE`` overrides, then the
+command-line flags (``--duration``, ``--controller``), all through the same builder
+(:mod:`drivers.schema`). Dependent values are derived, never given twice: the bench's control
+rate is ``controller.rate_hz`` (100 Hz by default when the config has devices, 1 kHz without),
+the rudder's travel for the actuator physics is ``devices.rudder.limits.angle_rad``, an
+emulator's link settings are its driver's. Every mistake is a
+:class:`~hil.errors.ConfigError` whose message names the file, the dotted key path and what was
+expected.
 """
 
 from __future__ import annotations
@@ -26,22 +33,28 @@ from typing import Any
 
 import yaml
 
+from drivers.registry import device_options, emulator_class, emulator_model
+from hil.bench.settings import RUDDER, BenchSettings, device_limit
 from hil.config import schema
 from hil.config.overrides import apply_overrides
 from hil.config.scenario import Scenario
 from hil.errors import ConfigError
+from plant.actuators import ActuatorSpec
 
 SECTIONS: dict[str, type | tuple[str, str] | None] = {
-    "bench": ("hil.bench.settings", "BenchSettings"),
-    "actuators": ("plant.actuators", "ActuatorSpec"),
     "campaign": ("hil.campaign.spec", "CampaignSpec"),
 }
-"""Top-level sections beyond the scenario, by name: a dataclass to build the section into,
-a lazily imported ("module", "Class"), or None to keep the mapping as it is. Another module
-registers its section with :func:`register_section`."""
+"""Top-level sections beyond those of the module docstring, by name: a dataclass to build the
+section into, a lazily imported ("module", "Class"), or None to keep the mapping as it is.
+Another module registers its section with :func:`register_section`."""
 
-OPAQUE_SECTIONS = ("devices", "faults")
+OPAQUE_SECTIONS = ("bench", "actuators", "devices", "faults")
 """Sections this module handles itself (see the module docstring)."""
+
+BENCH_CONTROL_RATE_HZ = 100.0
+"""``controller.rate_hz`` of a config with devices that does not give one [Hz] (without
+devices, the simulation's default, 1 kHz)."""
+
 
 
 def register_section(name: str, cls: type | tuple[str, str]) -> None:
@@ -54,25 +67,38 @@ def register_section(name: str, cls: type | tuple[str, str]) -> None:
 
 @dataclass(frozen=True)
 class DeviceSpec:
-    """One entry of ``devices:``: its name, URL and the driver options (everything else)."""
+    """One entry of ``devices:``: its name, URL, the backend's options (its declared
+    ``Options`` dataclass; None: the defaults) and, for ``emu://MODEL``, the emulator's."""
 
     name: str
     url: str
-    options: dict[str, Any] = field(default_factory=dict)
+    options: object = None
+    emulator: object = None
 
 
-@dataclass
+@dataclass(frozen=True)
 class Config:
-    """A resolved configuration: the scenario, the devices and the other sections."""
+    """A resolved configuration: the scenario, the bench's settings and actuators, the devices,
+    the faults as written and any registered section."""
 
     file: str
     scenario: Scenario
+    bench: BenchSettings = field(default_factory=BenchSettings)
+    actuators: ActuatorSpec = field(default_factory=ActuatorSpec)
     devices: dict[str, DeviceSpec] = field(default_factory=dict)
     faults: list[Any] = field(default_factory=list)
+    """The ``faults:`` list as written (checked by :func:`hil.config.checks.validate`)."""
     sections: dict[str, Any] = field(default_factory=dict)
 
     named: bool = False
     """Whether the file gave the scenario's ``name`` (else runs are named after the file)."""
+    file_duration_s: float | None = None
+    """``duration_s`` as the file and its ``--set`` overrides give it, before ``--duration``:
+    what the metrics window and the faults' times are checked against (a run the flag makes
+    shorter is not a config error)."""
+    window_given: bool = False
+    """Whether the config gives ``metrics.window_start_s`` (a default window beyond a short
+    run is not a mistake: the run's metrics say which window they used)."""
 
     @property
     def name(self) -> str:
@@ -81,11 +107,6 @@ class Config:
         if self.named:
             return self.scenario.name
         return Path(self.file).stem or self.scenario.name
-
-    @property
-    def bench(self) -> Any:
-        """The ``bench:`` section (its registered dataclass, a mapping, or None)."""
-        return self.sections.get("bench")
 
     @property
     def has_devices(self) -> bool:
@@ -130,35 +151,76 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     except yaml.YAMLError as err:
         raise ConfigError("", f"valid YAML ({err})", None, file) from None
     if data is None:
-        return {}
+        raise ConfigError("", "a mapping of sections (the file holds none: it is empty or only "
+                          "comments)", None, file)
     if not isinstance(data, dict):
         raise ConfigError("", "a mapping of sections", type(data).__name__, file)
     return data
 
 
-def load_config(path: str | Path, overrides: Iterable[str] = ()) -> Config:
-    """Read ``path``, apply the ``--set KEY=VALUE`` ``overrides`` and validate the result."""
+def load_config(path: str | Path, overrides: Iterable[str] = (),
+                flags: Iterable[str] = ()) -> Config:
+    """Read ``path``, apply the ``--set KEY=VALUE`` ``overrides`` and validate the result
+    (:func:`resolve`), then apply the command-line ``flags`` (as ``KEY=VALUE`` too: they win)."""
     file = str(path)
     data = read_yaml(path)
     try:
         apply_overrides(data, overrides)
-        return resolve(data, file)
+        config = resolve(data, file)
+        flags = list(flags)
+        if flags:
+            config = dataclasses.replace(resolve(apply_overrides(data, flags), file),
+                                         file_duration_s=config.scenario.duration_s)
+        return config
     except ConfigError as err:
         raise err.with_file(file) from None
 
 
 def resolve(data: Mapping[str, Any], file: str = "<config>") -> Config:
     """Validate the plain mapping ``data`` (a parsed config file) into a :class:`Config`."""
+    found = schema.nonfinite_key(data)
+    if found is not None:
+        raise ConfigError(found[0], "a finite number", found[1])
     scenario_keys = schema.fields_of(Scenario)
     known = [*scenario_keys, *OPAQUE_SECTIONS, *SECTIONS]
     for key in data:
         if key not in known:
             raise ConfigError(str(key), f"one of the sections {', '.join(known)}", key)
-    scenario = schema.build(Scenario, {k: v for k, v in data.items() if k in scenario_keys})
+    scenario_data = {k: v for k, v in data.items() if k in scenario_keys}
+    scenario: Scenario = schema.build(Scenario, scenario_data)
+    devices = _devices(data.get("devices"))
+    controller = scenario_data.get("controller")
+    if devices and not (isinstance(controller, Mapping) and "rate_hz" in controller):
+        scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
+            scenario.controller, rate_hz=BENCH_CONTROL_RATE_HZ))
+    bench: BenchSettings = schema.build(  # a simulation's rate is not the bench's concern
+        BenchSettings, data.get("bench"), "bench",
+        derived={"control_rate_hz": "controller.rate_hz"},
+        given={"control_rate_hz": scenario.controller.rate_hz if devices
+               else BENCH_CONTROL_RATE_HZ})
+    actuators = _actuators(data.get("actuators"), devices)
     sections = {name: _build_section(name, spec, data[name])
                 for name, spec in SECTIONS.items() if name in data}
-    return Config(file=file, scenario=scenario, devices=_devices(data.get("devices")),
-                  faults=_faults(data.get("faults")), sections=sections, named="name" in data)
+    metrics = data.get("metrics")
+    return Config(file=file, scenario=scenario, bench=bench, actuators=actuators,
+                  devices=devices, faults=_faults(data.get("faults")), sections=sections,
+                  named="name" in data, file_duration_s=scenario.duration_s,
+                  window_given=isinstance(metrics, Mapping) and "window_start_s" in metrics)
+
+
+def _actuators(value: Any, devices: Mapping[str, DeviceSpec]) -> ActuatorSpec:
+    """The ``actuators:`` section, the rudder's travel taken from the rudder device's limit."""
+    spec: ActuatorSpec = schema.build(ActuatorSpec, value, "actuators")
+    rudder = devices.get(RUDDER)
+    travel = None if rudder is None else device_limit(rudder)
+    if travel is not None:
+        try:
+            spec = dataclasses.replace(spec, rudder=dataclasses.replace(
+                spec.rudder, max_angle_rad=travel))
+        except ValueError as err:
+            raise ConfigError(f"devices.{RUDDER}.limits.angle_rad",
+                              f"a travel the rudder's physics accepts ({err})", travel) from None
+    return spec
 
 
 def _build_section(name: str, spec: type | tuple[str, str] | None, value: Any) -> Any:
@@ -189,8 +251,9 @@ def _devices(value: Any) -> dict[str, DeviceSpec]:
         if not isinstance(url, str) or not url.strip():
             raise ConfigError(f"{key}.url", "a device URL string (s7://..., /dev/tty..., "
                               "emu://MODEL)", url)
-        options = {str(k): v for k, v in entry.items() if k != "url"}
-        devices[str(name)] = DeviceSpec(str(name), url.strip(), options)
+        checked = device_options(str(name), url.strip(), entry)
+        devices[str(name)] = DeviceSpec(str(name), url.strip(), checked.options,
+                                        checked.emulator)
     return devices
 
 
@@ -203,44 +266,46 @@ def _faults(value: Any) -> list[Any]:
 
 
 def check_devices(config: Config) -> list[str]:
-    """Validate every device without contacting it: build its driver with ``from_url`` (no
-    I/O). For ``emu://MODEL`` the emulator is built with ``from_options`` (no I/O) and the
-    driver is checked against the emulator's ``planned_url()``. One line per device."""
-    from drivers.registry import driver_class, emulator_model
-    from drivers.wire import SerialLineUser, check_lines
-    from hil.bench.settings import settings_of
+    """One line per device (its backend and where it is), then one per serial line (its wire
+    time per tick, :func:`hil.config.checks.serial_lines`). Every device was checked without
+    contacting it when the config was resolved (:func:`drivers.registry.device_options`: the
+    driver's ``from_url``, for ``emu://MODEL`` against the emulator's ``planned_url()``)."""
+    from drivers.registry import driver_class
+    from hil.config.checks import serial_lines
 
-    lines, uses = [], []
+    lines = []
+    for name, spec in config.devices.items():
+        model = emulator_model(spec.url)
+        where = f"emulator {model}" if model is not None else spec.url
+        lines.append(f"{name}: {driver_class(spec.url, name).__name__} at {where}")
     try:
-        for name, spec in config.devices.items():
-            backend, url = driver_class(spec.url, name, spec.options)
-            device = backend.from_url(url, name, spec.options)
-            model = emulator_model(spec.url)
-            where = f"emulator {model}" if model is not None else spec.url
-            lines.append(f"{name}: {backend.__name__} at {where}")
-            use = device.line_use() if isinstance(device, SerialLineUser) else None
-            if use is not None:   # an emulator's pty is a line of its own
-                uses.append(use if model is None else
-                            dataclasses.replace(use, line=f"{use.line} ({model} of {name})"))
-        if uses:
-            rate = settings_of(config.sections.get("bench")).control_rate_hz
-            lines.extend(check_lines(uses, rate))
+        lines.extend(serial_lines(config))
     except ConfigError as err:
         raise err.with_file(config.file) from None
     return lines
 
 
 def to_data(config: Config) -> dict[str, Any]:
-    """The resolved config as plain YAML-ready data (every default written out)."""
-    data: dict[str, Any] = _plain(dataclasses.asdict(config.scenario))
-    for name, value in config.sections.items():
-        data[name] = _plain(dataclasses.asdict(value) if dataclasses.is_dataclass(value)
-                            and not isinstance(value, type) else value)
+    """The resolved config as plain YAML-ready data: every value a run uses, defaults and the
+    drivers' and emulators' options included, derived keys left out (:func:`resolve` accepts
+    it back as it is)."""
+    data: dict[str, Any] = schema.dump(config.scenario)
     if config.devices:
-        data["devices"] = {name: {"url": d.url, **_plain(d.options)}
-                           for name, d in config.devices.items()}
+        data["bench"] = schema.dump(config.bench, {"control_rate_hz": "controller.rate_hz"})
+        data["actuators"] = schema.dump(config.actuators)
+        devices: dict[str, Any] = {}
+        for name, spec in config.devices.items():
+            entry: dict[str, Any] = {"url": spec.url, **schema.dump(spec.options)}
+            if spec.emulator is not None:
+                derived = getattr(emulator_class(str(emulator_model(spec.url)),
+                                                 f"devices.{name}.url"), "DERIVED", {})
+                entry["emulator"] = schema.dump(spec.emulator, derived)
+            devices[name] = entry
+        data["devices"] = devices
+    for name, value in config.sections.items():
+        data[name] = schema.dump(value)
     if config.faults:
-        data["faults"] = _plain(config.faults)
+        data["faults"] = schema.dump(config.faults)
     return data
 
 
@@ -248,12 +313,3 @@ def to_yaml(config: Config) -> str:
     """The resolved config as YAML text, loadable again with :func:`load_config`."""
     header = f"# resolved from {config.file}: every value the run used, defaults included\n"
     return header + yaml.safe_dump(to_data(config), sort_keys=False, default_flow_style=None)
-
-
-def _plain(value: Any) -> Any:
-    """``value`` with tuples as lists, so that yaml.safe_dump accepts it."""
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    return value

@@ -74,9 +74,12 @@ def read_limits(path: str | Path) -> dict[str, float]:
         take(limits, key)
     devices = data.get("devices") if isinstance(data, Mapping) else None
     devices = devices if isinstance(devices, Mapping) else {}
-    for device, key in (("propeller", "max_speed_rad_s"), ("rudder", "angle_rad")):
+    from hil.bench.settings import DEVICE_LIMITS
+
+    for device, path in DEVICE_LIMITS.items():  # "limits.max_speed_rad_s", "limits.angle_rad"
         section = devices.get(device)
-        take(section.get("limits") if isinstance(section, Mapping) else None, key)
+        group, key = path.split(".")
+        take(section.get(group) if isinstance(section, Mapping) else None, key)
     return found
 
 

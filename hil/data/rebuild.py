@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from hil.data.rundir import (
     read_ticks,
     ticks_path,
 )
+
+if TYPE_CHECKING:
+    from hil.config.loader import Config
 
 LOST = RunStatus.LOST
 LOST_REASON = ("the run ended without writing its metrics (its hil process was killed); "
@@ -67,19 +70,17 @@ def rebuild_metrics(run_dir: str | Path) -> dict[str, Any]:
     return metrics
 
 
-def _bench(config: Any, ticks: Mapping[str, np.ndarray], started: Mapping[str, Any]
+def _bench(config: Config, ticks: Mapping[str, np.ndarray], started: Mapping[str, Any]
            ) -> dict[str, Any]:
     """The bench runner's metrics of a run from its tick table alone."""
     from hil.bench.runner import bench_metrics
-    from hil.bench.settings import settings_of
     from hil.bench.supervisor import Outcome
 
-    settings = settings_of(config.bench)  # config.yaml has the bench's controller.rate_hz
+    settings = config.bench  # its control rate is the config's controller.rate_hz
     columns = tuple(ticks)
     rows = (np.column_stack([ticks[c] for c in columns]) if columns and ticks[columns[0]].size
             else np.empty((0, len(columns))))
-    planned = float(started.get("duration_s") or settings.duration_s
-                    or config.scenario.duration_s)
+    planned = float(started.get("duration_s") or config.scenario.duration_s)
     outcome = Outcome(status=LOST, reason=LOST_REASON, rows=rows)
     metrics = bench_metrics(config, settings, planned, outcome, columns)
     for key in ("wall_s", "overruns", "missed_cycles", "overrun_ratio", "plant_overruns",
