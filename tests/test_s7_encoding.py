@@ -258,19 +258,19 @@ def _status_map(**extra: dict[str, object]) -> dict[str, object]:
     ({"db": 11, "offset": 8, "type": "BOOL"}, "'tags.status.extra.bit' must be a bit number "
      "0..7 for a BOOL tag"),
     ({"db": 11, "offset": 8, "type": "INT", "unit": "m"}, "'tags.status.extra.unit' must be one "
-     "of the known keys (db, offset, type, bit, scale), got 'unit'"),
+     "of the keys db, offset, type, bit, scale, got 'unit'"),
     ({"db": 11, "offset": 8, "type": "INT", "scale": 0}, "'tags.status.extra.scale' must be a "
      "non-zero number, got 0.0"),
     ({"db": 11, "offset": 400, "type": "INT"}, "'tags.status' must be a block of at most 200 "
      "bytes (one S7 PDU), got '402 bytes'"),
     ({"db": 11, "offset": 8, "type": "INT", "bit": 1}, "'tags.status.extra.bit' must be absent "
      "(only BOOL tags have a bit), got 1"),
-    ({"db": 11, "type": "INT"}, "'tags.status.extra' must be a mapping with db, offset and type, "
-     "got {'db': 11, 'type': 'INT'}"),
-    ({"db": 0, "offset": 8, "type": "INT"}, "'tags.status.extra.db' must be an integer in "
-     "[1, 65535], got 0"),
+    ({"db": 11, "type": "INT"}, "'tags.status.extra.offset' must be given (an integer from 0 to "
+     "65535)"),
+    ({"db": 0, "offset": 8, "type": "INT"}, "'tags.status.extra.db' must be an integer from 1 "
+     "to 65535, got 0"),
     ({"db": 11, "offset": 8, "type": "BOOL", "bit": 8}, "'tags.status.extra.bit' must be an "
-     "integer in [0, 7], got 8"),
+     "integer or null from 0 to 7, got 8"),
 ])
 def test_a_bad_tag_map_is_one_sentence_naming_the_key_and_what_was_expected(
         extra: dict[str, object], message: str) -> None:

@@ -178,7 +178,7 @@ class TagSpec:
 
     db: int = field(metadata={"doc": "data block number", "min": 1, "max": 65535})
     offset: int = field(metadata={"doc": "byte offset in the DB (even for INT, WORD, DINT)",
-                                  "unit": "byte", "min": 0, "max": 65535})
+                                  "min": 0, "max": 65535})
     type: str = field(metadata={"doc": "S7 type: " + ", ".join(t.name for t in S7Type)})
     bit: int | None = field_doc(None, "bit number of a BOOL tag (only BOOL tags have one)",
                                 min=0, max=7)
