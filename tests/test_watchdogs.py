@@ -165,16 +165,19 @@ def test_a_controller_that_stops_beating_while_alive_is_stopped_by_the_superviso
     metrics = json.loads((out / "metrics.json").read_text())
     delivered = {n for n, o in metrics["safe_state"].items() if o.get("delivered")}
     assert "propeller" in by_supervisor and "propeller" in delivered   # the owner is frozen
-    assert devices["propeller"].call("snapshot")["state"] != "operation_enabled"
-    if "rudder" not in delivered:
-        # Known defect (reported): the supervisor opens the servo once, and the reply the
-        # frozen controller's last request left on the bus makes that open fail ("only noise
-        # or an incomplete reply"); there is no retry, so the rudder stays where it was.
-        failed = [e for e in events(out) if e["kind"] == "safe_state_failed"]
-        assert [e["device"] for e in failed] == ["rudder"]   # at least it is reported
-        pytest.xfail(f"the supervisor's fallback could not reach the rudder: {failed[0]}")
-    assert by_supervisor == {"propeller", "rudder"}
+    # the rudder too, although the frozen owner's last request may still be answered on the
+    # servo bus when the supervisor opens it (the fallback opens each device up to 3 times)
+    assert by_supervisor == {"propeller", "rudder"} and "rudder" in delivered
     assert_safe(devices)
+    # a hung controller is killed as soon as it stays silent after the stop request, not after
+    # the safe sequence's timeout and the reap timeouts (several seconds of a held rudder)
+    lost = next(e for e in events(out) if e["kind"] == "stop_requested"
+                and e.get("source") == "supervisor")
+    [kill] = killed
+    safe = next(e for e in events(out) if e["kind"] == "safe_state_sent"
+                and e.get("source") == "supervisor" and e["device"] == "rudder")
+    assert "hung" in kill.get("reason", ""), kill
+    assert safe["monotonic_s"] - lost["monotonic_s"] < 4 * HEARTBEAT_S + 1.5, (lost, kill, safe)
 
 
 # -- the clock's watchdogs and the exchange order, on emu:// devices ---------------------------

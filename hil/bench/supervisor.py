@@ -12,6 +12,7 @@ are reaped (killed if they do not exit in time), the shared memory is unlinked.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import signal
@@ -26,6 +27,7 @@ import numpy as np
 from hil.bench.controller_process import controller_main
 from hil.bench.layout import WORDS, BenchJob, ProcState, ShmNames, Stop
 from hil.bench.plant_process import plant_main
+from hil.bench.safety import SAFE_TRIES
 from hil.bench.settings import BenchSettings
 from hil.data.record import RunRecorder
 from hil.data.rundir import RunStatus
@@ -33,7 +35,8 @@ from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
 from hil.tick import FEEDBACK, LATENESS, STATE, bench_row, device_latency_column
 
 if TYPE_CHECKING:
-    from hil.config.loader import Config
+    from drivers.base import Device
+    from hil.config.loader import Config, DeviceSpec
 
 POLL_S = 0.05
 """Period of the supervisor's watch [s]: rows, events, liveness, dashboard."""
@@ -112,6 +115,9 @@ class Supervisor:
         self._flushed_at = time.monotonic()
         self._fallback_done = False
         self._started = False
+        self._controller_hung = False
+        """The controller stayed silent and RUNNING after the stop request: it is killed at
+        once and the supervisor commands the safe state itself."""
         self.last_snapshot: dict[str, Any] = {}
         """The last snapshot given to ``on_snapshot`` (the dashboard)."""
 
@@ -263,6 +269,7 @@ class Supervisor:
         last_beat, beat_at = -1, time.monotonic()
         give_up_at = time.monotonic() + START_LEAD_S + self.duration_s + 30.0
         stop_deadline: float | None = None
+        stop_sent_at = float("inf")
         while not self._controller_done:
             now = time.monotonic()
             self._drain_rows()
@@ -282,14 +289,24 @@ class Supervisor:
                     self._fallback_safe()
                 break
             beat = int(words.u[i_beat])
+            running = words.u[words.slot("controller_state")] == ProcState.RUNNING
             if beat != last_beat:
                 last_beat, beat_at = beat, now
-            elif (now - beat_at > settings.heartbeat_timeout_s + START_LEAD_S
-                  and words.u[words.slot("controller_state")] == ProcState.RUNNING):
+            elif now - beat_at > settings.heartbeat_timeout_s + START_LEAD_S and running:
                 self.request_stop(Stop.FAULT, f"the controller's heartbeat stopped for "
                                   f"{now - beat_at:.2f} s")
             if self._stop_sent and stop_deadline is None:
                 stop_deadline = now + settings.safe_timeout_s + REAP_TIMEOUT_S
+                stop_sent_at = now
+            if (self._stop_sent and running and beat_at < stop_sent_at
+                    and now - stop_sent_at > settings.heartbeat_timeout_s):
+                # silent since before the stop request and still not STOPPING: hung, not busy
+                # with its safe sequence, so waiting for it only leaves the actuators where
+                # they are
+                self._controller_hung = True
+                self.fail(RunStatus.FAULTED, self.outcome.reason
+                          or "the controller hung and was killed", 4)
+                break
             if now > give_up_at:
                 self.request_stop(Stop.FAULT, "the run did not end in time")
             if stop_deadline is not None and now > stop_deadline:
@@ -322,7 +339,8 @@ class Supervisor:
         """An event of the supervisor, at the last tick recorded."""
         last = self._last_row
         tick, t = (int(last[self._i_tick]), last[self._i_t]) if last is not None else (0, 0.0)
-        self.recorder.event(kind, tick, t, source="supervisor", **fields)
+        self.recorder.event(kind, tick, t, source="supervisor",
+                            monotonic_s=round(time.monotonic(), 6), **fields)
 
     def _child_event(self, message: tuple[Any, ...]) -> None:
         _, kind, tick, t, fields = message
@@ -420,8 +438,6 @@ class Supervisor:
         """The controller died owning the devices after the start: open each real device once
         more from here and command its safe state. (An emulator of an ``emu://`` device was the dead
         controller's child and stopped with it.)"""
-        from drivers.base import Device
-        from drivers.registry import open_device
         from hil.bench.safety import close_all, make_safe
 
         if self._fallback_done or not self._started:
@@ -431,13 +447,9 @@ class Supervisor:
         for name, spec in self.config.devices.items():
             if spec.url.lower().startswith("emu://"):
                 continue
-            try:
-                device = open_device(spec.url, name, spec.options, spec.emulator)
-                device.open()
-            except Exception as err:  # noqa: BLE001 - try every device
-                self.event("safe_state_failed", device=name, error=str(err))
-                continue
-            devices[name] = device
+            device = self._open_for_safe_state(name, spec)
+            if device is not None:
+                devices[name] = device
         if not devices:
             return
 
@@ -448,6 +460,24 @@ class Supervisor:
                                       self.settings.reply_timeout_s)
         close_all(devices, events)
 
+    def _open_for_safe_state(self, name: str, spec: DeviceSpec) -> Device | None:
+        """Open one real device for the fallback safe state, up to :data:`SAFE_TRIES` times: the
+        dead owner's last request may still be answered on the line (a servo's late reply),
+        which spoils the first open's identity check but not a second one."""
+        from drivers.registry import open_device
+
+        for attempt in range(1, SAFE_TRIES + 1):
+            device = open_device(spec.url, name, spec.options, spec.emulator)
+            try:
+                device.open()
+            except Exception as err:  # noqa: BLE001 - every device must be tried
+                self.event("safe_state_failed", device=name, error=str(err), attempt=attempt)
+                with contextlib.suppress(Exception):  # it did not open: only release the port
+                    device.close()
+                continue
+            return device
+        return None
+
     def _reap(self, procs: Mapping[str, mp.process.BaseProcess],
               conns: Mapping[str, Connection]) -> None:
         """Stop the controller first (it makes the devices safe), then the plant; kill what
@@ -456,6 +486,11 @@ class Supervisor:
         if words is not None:
             words.u[words.slot("stop")] = words.u[words.slot("stop")] or Stop.COMPLETED
         controller = procs.get("controller")
+        if controller is not None and self._controller_hung and controller.is_alive():
+            self.event("process_killed", process="controller", pid=controller.pid,
+                       reason="hung: no heartbeat and no safe sequence after the stop request")
+            controller.kill()
+            controller.join(REAP_TIMEOUT_S)
         if controller is not None:
             deadline = time.monotonic() + self.settings.safe_timeout_s + REAP_TIMEOUT_S
             while controller.is_alive() and time.monotonic() < deadline:
