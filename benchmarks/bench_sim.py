@@ -7,6 +7,8 @@ plant + disturbance + in-memory recording of every tick), and a bare loop of ``r
 the same plant for the same number of steps. Prints medians over the repetitions, p50/p99 of
 the per-tick cost over the run's ~100 progress chunks, and the ratio tick / bare step.
 Targets (issue 2): whole run < 4 s (>= 50,000 ticks/s), a tick <= 8x a bare plant step.
+The controller is loaded as a run loads it: through its ``hil.controllers`` entry point
+(``--controller`` also takes an import path ``package.module:Class``).
 """
 
 from __future__ import annotations
@@ -18,8 +20,8 @@ import time
 
 import numpy as np
 
-from controller import build_controller
 from hil.config.scenario import Scenario
+from hil.controllers import build_controller
 from hil.sim.loop import simulate
 from plant.model import Coefficients, rk4_step
 from plant.paths import build_path

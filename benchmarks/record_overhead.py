@@ -26,18 +26,21 @@ import numpy as np
 from hil.config.loader import load_config
 from hil.data.parquet_ticks import BackgroundParquetWriter, ParquetTickWriter
 from hil.data.record import BackgroundTickWriter, TickWriter
-from hil.sim.loop import COLUMN_UNITS, TICK_COLUMNS, simulate
+from hil.sim.loop import rows_of, simulate
 from hil.sim.run import CsvRecorder
 
 PAPER = Path(__file__).resolve().parents[1] / "bench_configs" / "sil_paper.yaml"
 
+ROW = rows_of(load_config(PAPER).scenario).layout
+"""The paper's run's columns (the proposed controller's diagnostics included) and units."""
+
 WRITERS: dict[str, Callable[[Path], Any]] = {
-    "TickWriter": lambda out: TickWriter(out / "ticks.csv", TICK_COLUMNS),
-    "BackgroundTickWriter": lambda out: BackgroundTickWriter(out / "ticks.csv", TICK_COLUMNS),
-    "ParquetTickWriter": lambda out: ParquetTickWriter(out / "ticks.parquet", TICK_COLUMNS,
-                                                       COLUMN_UNITS),
+    "TickWriter": lambda out: TickWriter(out / "ticks.csv", ROW.names),
+    "BackgroundTickWriter": lambda out: BackgroundTickWriter(out / "ticks.csv", ROW.names),
+    "ParquetTickWriter": lambda out: ParquetTickWriter(out / "ticks.parquet", ROW.names,
+                                                       ROW.units),
     "BackgroundParquetWriter": lambda out: BackgroundParquetWriter(
-        out / "ticks.parquet", TICK_COLUMNS, COLUMN_UNITS),
+        out / "ticks.parquet", ROW.names, ROW.units),
 }
 
 
@@ -52,7 +55,7 @@ def one_run(mode: str, duration_s: float, out: Path) -> tuple[float, int]:
         simulate(scenario)
     else:
         with contextlib.closing(WRITERS[mode](out)) as writer:
-            simulate(scenario, CsvRecorder(writer))
+            simulate(scenario, CsvRecorder(writer, rows_of(scenario)))
     wall = time.perf_counter() - started
     return wall, sum(f.stat().st_size for f in out.iterdir())
 
@@ -72,7 +75,7 @@ def main() -> None:
                 seconds, sizes[mode] = one_run(mode, args.duration, Path(tmp))
                 walls[mode].append(seconds)
     base = np.array(walls["none"])
-    print(f"{ticks} ticks of {len(TICK_COLUMNS)} columns, {args.repeats} repeats each")
+    print(f"{ticks} ticks of {len(ROW)} columns, {args.repeats} repeats each")
     # ticks/s at the median and at the 99th percentile of wall time (the slow end)
     print(f"{'recorder':<25}{'ticks/s p50':>12}{'p99':>10}{'us/tick rec':>13}{'ratio p50':>11}"
           f"{'p99':>7}{'MB':>8}{'B/tick':>8}")

@@ -3,25 +3,32 @@ and the saturation of the demanded inputs. A subclass provides the dynamic law."
 
 from __future__ import annotations
 
-from controller.base import ControlOutput, ModelTerms, clip
-from controller.guidance import KinematicLaw
-from plant.params import InputLimits, State, VehicleParams
+from typing import ClassVar
+
+from controller.base import ModelTerms, clip
+from controller.contract import ControllerSetup, Diagnostic
+from controller.guidance import FILTER_DIAGNOSTICS, GuidanceOutput, KinematicLaw
+from plant.params import State
 
 
 class PathFollower:
     """A controller: kinematic law (Eq. 5, 8, 10) then the subclass's dynamic law ``_demand``.
 
     ``saturate`` says whether the plant receives the clipped demand (always for the proposed
-    controller; for a baseline only when ``saturate_baselines`` is set).
+    controller; for a baseline only when ``saturate_baselines`` is set). A subclass declares
+    ``name``, ``Options`` (:mod:`controller.spec`) and, beyond the command filters' states,
+    its own ``diagnostics`` with the ``output_class`` that carries them.
     """
 
-    def __init__(self, kinematics: KinematicLaw, params: VehicleParams, limits: InputLimits,
-                 dt: float, saturate: bool) -> None:
-        self.dt = dt
-        self.output = ControlOutput()
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = FILTER_DIAGNOSTICS
+    output_class: ClassVar[type[GuidanceOutput]] = GuidanceOutput
+
+    def __init__(self, kinematics: KinematicLaw, setup: ControllerSetup, saturate: bool) -> None:
+        self.dt = setup.dt
+        self.output = self.output_class()
         self.kinematics = kinematics
-        self.model = ModelTerms(params)
-        self.limits = limits
+        self.model = ModelTerms(setup.params)
+        self.limits = setup.limits
         self.saturate = saturate
         self._started = False
 
@@ -32,7 +39,7 @@ class PathFollower:
         self._reset_dynamics(state)
         self._started = True
 
-    def step(self, t: float, state: State) -> ControlOutput:
+    def step(self, t: float, state: State) -> GuidanceOutput:
         """This tick's inputs from the measured ``state`` at time ``t`` [s]."""
         if not self._started:
             self.reset(t, state)
@@ -52,9 +59,9 @@ class PathFollower:
     def _reset_dynamics(self, state: State) -> None:
         """Initialise the dynamic layer's states (observers, compensators); none by default."""
 
-    def _demand(self, state: State, out: ControlOutput) -> tuple[float, float]:
+    def _demand(self, state: State, out: GuidanceOutput) -> tuple[float, float]:
         """(tau_u [N], tau_r [N m]) the dynamic law demands, given this tick's guidance."""
         raise NotImplementedError
 
-    def _applied(self, out: ControlOutput) -> None:
+    def _applied(self, out: GuidanceOutput) -> None:
         """Called with ``out.tau_u``/``out.tau_r`` set to what the plant receives."""

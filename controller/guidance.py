@@ -11,12 +11,31 @@ from __future__ import annotations
 from math import atan, cos, hypot, pi, sin
 
 from controller.base import ControlOutput
+from controller.contract import Diagnostic
 from controller.filters import CommandFilter
 from plant.frames import path_errors
 from plant.params import State
 from plant.paths import Path
 
 TWO_PI = 2.0 * pi
+
+FILTER_DIAGNOSTICS = (
+    Diagnostic("beta_c", "rad", "command-filtered sideslip (Eq. 10)"),
+    Diagnostic("beta_c_dot", "rad/s", "its rate"),
+    Diagnostic("r_c", "rad/s", "command-filtered virtual yaw rate r_d (Eq. 10)"),
+    Diagnostic("r_c_dot", "rad/s^2", "its rate"),
+)
+"""The command filters' states, recorded by every controller built on :class:`KinematicLaw`."""
+
+
+class GuidanceOutput(ControlOutput):
+    """:class:`ControlOutput` plus the command filters' outputs of :data:`FILTER_DIAGNOSTICS`."""
+
+    __slots__ = ("beta_c", "beta_c_dot", "r_c", "r_c_dot")
+    beta_c: float
+    beta_c_dot: float
+    r_c: float
+    r_c_dot: float
 
 
 class KinematicLaw:
@@ -41,7 +60,7 @@ class KinematicLaw:
         self._psi_f_dot = 0.0
         self._y_e_dot = 0.0
 
-    def reset(self, state: State, w0: float, out: ControlOutput) -> None:
+    def reset(self, state: State, w0: float, out: GuidanceOutput) -> None:
         """Put the virtual target at ``w0`` and the filters at rest on this tick's commands."""
         self.w = w0
         self._evaluate(state, out)
@@ -51,7 +70,7 @@ class KinematicLaw:
         self.r_filter.reset(out.r_d)
         self._r_d_prev = out.r_d
 
-    def update(self, state: State, out: ControlOutput) -> None:
+    def update(self, state: State, out: GuidanceOutput) -> None:
         """Fill this tick's guidance fields of ``out`` and advance the virtual target."""
         self._evaluate(state, out)
         bf = self.beta_filter

@@ -68,7 +68,8 @@ def compute_metrics(series: Series, limits: InputLimits, window_s: tuple[float, 
     """The MSEs over the window :func:`mse_window` picks from the configured ``window_s`` =
     (start, end) [s] (which one, and why, in ``mse_window_s``, ``mse_window_reason``) and the
     input extremes of the run, from series ``t, x_e, y_e, psi_e, e_psi, u, u_d, r, r_d,
-    tau_*_cmd, tau_*, d_*, d_*_hat`` recorded every ``dt`` [s]."""
+    tau_*_cmd, tau_*, d_*`` recorded every ``dt`` [s]; the ESO errors too where ``d_*_hat`` is
+    recorded (``series[name]`` raises KeyError otherwise)."""
     t = series["t"]
     (start, end), reason, win = mse_window(t, window_s)
 
@@ -103,5 +104,9 @@ def compute_metrics(series: Series, limits: InputLimits, window_s: tuple[float, 
     }
     for ch in ("u", "v", "r"):
         metrics[f"rms_d_{ch}"] = float(np.sqrt(_mean_sq(w(f"d_{ch}"))))
-        metrics[f"rms_d_{ch}_error"] = float(np.sqrt(_mean_sq(w(f"d_{ch}_hat") - w(f"d_{ch}"))))
+        try:  # only a controller with an observer records its estimate d_*_hat
+            hat = w(f"d_{ch}_hat")
+        except KeyError:
+            continue
+        metrics[f"rms_d_{ch}_error"] = float(np.sqrt(_mean_sq(hat - w(f"d_{ch}"))))
     return metrics

@@ -4,24 +4,51 @@ saturation compensators; the applied inputs are always saturated."""
 
 from __future__ import annotations
 
-from controller.base import ControlOutput
+from typing import ClassVar
+
+from controller.contract import ControllerSetup, Diagnostic
 from controller.filters import LinearESO, SaturationCompensator
 from controller.follower import PathFollower
-from controller.guidance import KinematicLaw
-from controller.spec import ControllerSpec
-from plant.params import InputLimits, State, VehicleParams
-from plant.paths import Path
+from controller.guidance import FILTER_DIAGNOSTICS, GuidanceOutput, KinematicLaw
+from controller.spec import ProposedGains
+from plant.params import State
+
+ESO_DIAGNOSTICS = (
+    Diagnostic("d_u_hat", "m/s^2", "ESO estimate of the surge disturbance"),
+    Diagnostic("d_v_hat", "m/s^2", "ESO estimate of the sway disturbance"),
+    Diagnostic("d_r_hat", "rad/s^2", "ESO estimate of the yaw disturbance"),
+)
+COMPENSATOR_DIAGNOSTICS = (
+    Diagnostic("chi_u", "m/s", "surge saturation compensator state"),
+    Diagnostic("chi_r", "rad/s", "yaw saturation compensator state"),
+)
+
+
+class ProposedOutput(GuidanceOutput):
+    """The guidance output plus the ESO estimates and the compensator states."""
+
+    __slots__ = ("d_u_hat", "d_v_hat", "d_r_hat", "chi_u", "chi_r")
+    d_u_hat: float
+    d_v_hat: float
+    d_r_hat: float
+    chi_u: float
+    chi_r: float
 
 
 class ProposedController(PathFollower):
     """The robust path-following controller of the paper (see docs/controller.md)."""
 
-    def __init__(self, spec: ControllerSpec, params: VehicleParams, path: Path,
-                 limits: InputLimits, dt: float) -> None:
-        g = spec.proposed
-        super().__init__(KinematicLaw(path, g.k_x, g.k_psi, spec.lookahead_m, spec.u_d,
+    name: ClassVar[str] = "proposed"
+    Options: ClassVar[type[ProposedGains]] = ProposedGains
+    diagnostics = ESO_DIAGNOSTICS + FILTER_DIAGNOSTICS + COMPENSATOR_DIAGNOSTICS
+    output_class = ProposedOutput
+    output: ProposedOutput
+
+    def __init__(self, options: ProposedGains, setup: ControllerSetup) -> None:
+        g, dt = options, setup.dt
+        super().__init__(KinematicLaw(setup.path, g.k_x, g.k_psi, setup.lookahead_m, setup.u_d,
                                       g.filter_xi, g.filter_wn, dt),
-                         params, limits, dt, saturate=True)
+                         setup, saturate=True)
         self.k_u, self.k_r = g.k_u, g.k_r
         self.eso_u = LinearESO(g.eso_w_u, dt)
         self.eso_v = LinearESO(g.eso_w_v, dt)
@@ -47,7 +74,7 @@ class ProposedController(PathFollower):
         self._excess_u = self._excess_r = 0.0
         self._fresh = True
 
-    def _demand(self, state: State, out: ControlOutput) -> tuple[float, float]:
+    def _demand(self, state: State, out: GuidanceOutput) -> tuple[float, float]:
         """Eq. (11) with the ESO estimates and compensator states of this tick."""
         u, v, r = state[3], state[4], state[5]
         m = self.model
@@ -63,13 +90,14 @@ class ProposedController(PathFollower):
             self.chi_r.update(self._excess_r)
         d_u, d_r = self.eso_u.d_hat, self.eso_r.d_hat
         chi_u, chi_r = self.chi_u.chi, self.chi_r.chi
-        out.d_u_hat, out.d_v_hat, out.d_r_hat = d_u, self.eso_v.d_hat, d_r
-        out.chi_u, out.chi_r = chi_u, chi_r
+        mine = self.output  # is out, with the ESO and compensator slots
+        mine.d_u_hat, mine.d_v_hat, mine.d_r_hat = d_u, self.eso_v.d_hat, d_r
+        mine.chi_u, mine.chi_r = chi_u, chi_r
         # Eq. (11), surge with -k_u (u - u_d) (errata), u_d' = 0
         return (m.m_u * (-self.k_u * (u - out.u_d) - f_u - d_u + self.k_u * chi_u),
                 m.m_r * (out.r_c_dot - self.k_r * (r - out.r_c) - f_r - d_r + self.k_r * chi_r))
 
-    def _applied(self, out: ControlOutput) -> None:
+    def _applied(self, out: GuidanceOutput) -> None:
         """Remember the applied inputs and the saturation excess for the next interval."""
         m = self.model
         f_u, f_v, f_r = self._f

@@ -9,29 +9,34 @@ tau_r = m_r (r_c' - f_r - k_r s_r - eta_r sat(s_r / phi_r)). No disturbance esti
 
 from __future__ import annotations
 
-from controller.base import ControlOutput, clip
+from typing import ClassVar
+
+from controller.base import clip
+from controller.contract import ControllerSetup
 from controller.follower import PathFollower
-from controller.guidance import KinematicLaw
-from controller.spec import ControllerSpec
-from plant.params import InputLimits, State, VehicleParams
-from plant.paths import Path
+from controller.guidance import GuidanceOutput, KinematicLaw
+from controller.spec import SlidingModeGains
+from plant.params import State
 
 
 class SlidingModeController(PathFollower):
     """Boundary-layer SMC; the plant receives the demanded input unless
-    ``spec.saturate_baselines`` (the paper ran the baselines unsaturated)."""
+    ``setup.clip_inputs`` (``controller.saturate_baselines``; the paper ran the baselines
+    unsaturated)."""
 
-    def __init__(self, spec: ControllerSpec, params: VehicleParams, path: Path,
-                 limits: InputLimits, dt: float) -> None:
-        g = spec.sliding_mode
-        super().__init__(KinematicLaw(path, g.k_x, g.lambda_psi, spec.lookahead_m, spec.u_d,
-                                      g.filter_xi, g.filter_wn, dt),
-                         params, limits, dt, spec.saturate_baselines)
+    name: ClassVar[str] = "sliding_mode"
+    Options: ClassVar[type[SlidingModeGains]] = SlidingModeGains
+
+    def __init__(self, options: SlidingModeGains, setup: ControllerSetup) -> None:
+        g = options
+        super().__init__(KinematicLaw(setup.path, g.k_x, g.lambda_psi, setup.lookahead_m,
+                                      setup.u_d, g.filter_xi, g.filter_wn, setup.dt),
+                         setup, setup.clip_inputs)
         self.k_u, self.k_r = g.k_u, g.k_r
         self.eta_u, self.eta_r = g.eta_u, g.eta_r
         self.inv_phi_u, self.inv_phi_r = 1.0 / g.phi_u, 1.0 / g.phi_r
 
-    def _demand(self, state: State, out: ControlOutput) -> tuple[float, float]:
+    def _demand(self, state: State, out: GuidanceOutput) -> tuple[float, float]:
         u, v, r = state[3], state[4], state[5]
         m = self.model
         s_u = u - out.u_d

@@ -1,17 +1,21 @@
-"""What a controller is built from: its name, rate, guidance settings, gains and model error.
+"""What a controller is built from: its name, rate, guidance settings, options and model error.
 
 Plain frozen dataclasses whose field metadata (doc, unit, min/max/choices) lets a generic YAML
 validator check a config; defaults are the paper's Section 5 values where the paper gives them.
+The gains dataclasses are the shipped controllers' ``Options`` (:mod:`controller.contract`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 from plant.params import VehicleParams
 from plant.params import documented as _f
 
-CONTROLLER_NAMES = ("proposed", "backstepping", "sliding_mode")
+SHIPPED = ("proposed", "backstepping", "sliding_mode")
+"""The controllers hil ships (registered in the ``hil.controllers`` entry-point group)."""
 
 
 @dataclass(frozen=True)
@@ -102,10 +106,15 @@ class ModelScale:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """Which controller runs, how fast, with which guidance settings and gains."""
+    """Which controller runs, how fast, with which guidance settings and options.
+
+    ``sections`` holds each controller's options section ``controller.<its name>`` as given
+    (built into its ``Options``); a controller without one runs with its defaults."""
 
     name: str = field(default="proposed", metadata={
-        "doc": "controller to run", "unit": "", "choices": CONTROLLER_NAMES})
+        "doc": "controller to run: a registered name (proposed, backstepping, sliding_mode, or "
+               "one a package registers in the entry-point group hil.controllers) or an import "
+               "path 'package.module:Class'", "unit": ""})
     rate_hz: float = _f(1000.0, "control rate (also the plant's RK4 step in simulation)", "Hz",
                         min=1.0, max=100000.0)
     u_d: float = _f(1.0, "desired surge velocity (constant)", "m/s", min=0.0)
@@ -113,11 +122,8 @@ class ControllerSpec:
     saturate_baselines: bool = field(default=False, metadata={
         "doc": "clip the baselines' inputs to the limits (the paper ran them unsaturated)",
         "unit": ""})
-    proposed: ProposedGains = field(default_factory=ProposedGains, metadata={
-        "doc": "gains of the proposed controller"})
-    backstepping: BacksteppingGains = field(default_factory=BacksteppingGains, metadata={
-        "doc": "gains of the conventional backstepping baseline"})
-    sliding_mode: SlidingModeGains = field(default_factory=SlidingModeGains, metadata={
-        "doc": "gains of the sliding-mode baseline"})
     model_error: ModelScale = field(default_factory=ModelScale, metadata={
         "doc": "scale factors on the controller's copy of the vehicle parameters"})
+    sections: Mapping[str, Any] = field(default_factory=dict, metadata={
+        "doc": "options sections of controllers by name (controller.proposed: {...}), each "
+               "validated by the Options its controller declares", "section_map": True})

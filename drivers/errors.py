@@ -85,6 +85,13 @@ class BackendNotAvailable(HilError, ImportError):
     exit_code = 2
 
 
+class ControllerError(HilError):
+    """A controller failed while it was built or run (raised, or returned a non-finite input):
+    the run ended faulted, the actuators safe. The message names the controller and the tick."""
+
+    exit_code = 4
+
+
 class SafetyStop(HilError):
     """The bench stopped itself to protect the actuators (heartbeat loss, overrun storm,
     a dead process). The message says why."""

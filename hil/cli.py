@@ -29,10 +29,10 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from controller.spec import CONTROLLER_NAMES
+from controller.spec import SHIPPED
 from hil.config.checks import validate
 from hil.config.loader import Config, check_devices, load_config
-from hil.errors import ConfigError, HilError
+from hil.errors import ConfigError, ControllerError, HilError
 
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
@@ -191,11 +191,13 @@ def cmd_run(args: argparse.Namespace) -> int:
                               to_data(config))], run_dir)
     console.print(_metrics_table(metrics))
     console.print(f"wrote {run_dir}", markup=False)
+    if result.status == RunStatus.FAULTED:
+        raise ControllerError(result.reason)
     return 0 if result.status == RunStatus.COMPLETED else 1
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    """``hil compare``: the three controllers on one scenario, Table 1 beside the paper's."""
+    """``hil compare``: controllers side by side on one scenario, Table 1 beside the paper's."""
     from hil.data.rundir import RunStatus
     from hil.sim.compare import inputs_table, run_comparison, table1
 
@@ -205,7 +207,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out_dir = _out_dir(args, f"{config.name}-compare")
     err_console.print(f"comparison directory: {out_dir}", markup=False)
     with _progress(err_console) as make:
-        comparison = run_comparison(config, out_dir, make, figures=not args.no_figures)
+        comparison = run_comparison(config, out_dir, make, figures=not args.no_figures,
+                                    controllers=args.controllers)
     console.print(table1(comparison))
     console.print(inputs_table(comparison))
     for line in claim_lines(comparison["claims"]):
@@ -391,6 +394,11 @@ def _add_config(parser: argparse.ArgumentParser) -> None:
                              "repeatable")
 
 
+def _names(text: str) -> tuple[str, ...]:
+    """``a,b,c`` as a tuple of names."""
+    return tuple(n.strip() for n in text.split(",") if n.strip())
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``hil`` and its sub-commands."""
     parser = argparse.ArgumentParser(
@@ -404,18 +412,22 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", metavar="S", type=float,
                      help="length of the run [s]: simulated time without devices, real "
                           "(wall-clock) seconds on the bench; default the config's duration_s")
-    run.add_argument("--controller", choices=CONTROLLER_NAMES, help="controller to run")
+    run.add_argument("--controller", metavar="NAME",
+                     help="controller to run: a registered name or package.module:Class")
     run.add_argument("--fault", metavar="SPEC", action="append", default=[],
                      help="inject a fault on a bench run (see docs/faults.md); repeatable")
     run.add_argument("--no-live", action="store_true", help="no live dashboard (bench runs)")
     run.add_argument("--no-figures", action="store_true", help="do not draw the figures")
     run.set_defaults(handler=cmd_run)
 
-    compare = sub.add_parser("compare", help="the three controllers on one scenario (Table 1)")
+    compare = sub.add_parser("compare", help="controllers side by side on one scenario (Table 1)")
     _add_config(compare)
     compare.add_argument("--out", metavar="DIR",
                          help="comparison directory (default runs/<time>-<name>-compare)")
     compare.add_argument("--duration", metavar="S", type=float, help="simulated duration [s]")
+    compare.add_argument("--controllers", metavar="NAME,...", type=_names, default=SHIPPED,
+                         help="controllers to compare, comma-separated (registered names or "
+                              f"package.module:Class; default {','.join(SHIPPED)})")
     compare.add_argument("--no-figures", action="store_true", help="do not draw the figures")
     compare.set_defaults(handler=cmd_compare)
 

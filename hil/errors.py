@@ -9,6 +9,7 @@ from __future__ import annotations
 from drivers.errors import (
     BackendNotAvailable,
     ConfigError,
+    ControllerError,
     DeviceConfigError,
     DeviceConnectionError,
     DeviceError,
@@ -23,6 +24,7 @@ from drivers.errors import (
 __all__ = [
     "BackendNotAvailable",
     "ConfigError",
+    "ControllerError",
     "DeviceConfigError",
     "DeviceConnectionError",
     "DeviceError",

@@ -6,9 +6,10 @@ floats at those precomputed places, and the packers below write a whole record i
 (no tuple or array built per tick beyond the call's arguments). Every record is a
 concatenation of the named groups defined here, in the order given:
 
-- :data:`SIM_ROW`: one row of a simulation's ``ticks.csv``: :data:`CLOCK`, :data:`VEHICLE`,
-  :data:`GUIDANCE`, :data:`INPUTS`, :data:`DISTURBANCE`, :data:`ESTIMATES`, :data:`FILTERS`;
-- :func:`bench_row`: one row of a bench's ``ticks.csv``: :data:`SIM_ROW`, then
+- :data:`SIM_ROW`: the fields every row of a simulation's ``ticks.csv`` starts with:
+  :data:`CLOCK`, :data:`VEHICLE`, :data:`GUIDANCE`, :data:`INPUTS`, :data:`DISTURBANCE`; the
+  run's controller's declared diagnostics follow (:class:`SimRow`, :mod:`controller.contract`);
+- :func:`bench_row`: one row of a bench's ``ticks.csv``: the simulation's, then
   :data:`BENCH_FIELDS` and each device's exchange latency;
 - :data:`STATE`: what the bench's plant process publishes (``t``, :data:`VEHICLE`,
   :data:`DISTURBANCE`, :data:`APPLIED`);
@@ -26,6 +27,8 @@ from array import array
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from operator import attrgetter, itemgetter
 from typing import TYPE_CHECKING, Any
+
+from controller.contract import Diagnostic, diagnostic_getter
 
 if TYPE_CHECKING:
     from _typeshed import WriteableBuffer as Buffer
@@ -103,10 +106,6 @@ INPUTS = DEMANDED + APPLIED
 """The demanded and the applied thrust [N] and yaw moment [N m]."""
 DISTURBANCE = ("d_u", "d_v", "d_r")
 """The true lumped disturbances, in :data:`plant.disturbances.Disturbance3` order."""
-ESTIMATES = ("d_u_hat", "d_v_hat", "d_r_hat")
-"""The ESOs' estimates of :data:`DISTURBANCE`."""
-FILTERS = ("beta_c", "beta_c_dot", "r_c", "r_c_dot", "chi_u", "chi_r")
-"""The command filters' outputs and the auxiliary saturation compensators' states."""
 
 SPEED_SETPOINT = "speed_sp_rad_s"
 """Propeller shaft speed setpoint sent to the drive [rad/s]."""
@@ -131,26 +130,25 @@ UNITS: dict[str, str] = {
     "kappa": "1/m", "x_e": "m", "y_e": "m", "psi_e": "rad", "e_psi": "rad", "psi_d": "rad",
     "beta": "rad", "u_d": "m/s", "r_d": "rad/s", "r_d_dot": "rad/s^2", "tau_u_cmd": "N",
     "tau_r_cmd": "N m", "tau_u": "N", "tau_r": "N m", "d_u": "m/s^2", "d_v": "m/s^2",
-    "d_r": "rad/s^2", "d_u_hat": "m/s^2", "d_v_hat": "m/s^2", "d_r_hat": "rad/s^2",
-    "beta_c": "rad", "beta_c_dot": "rad/s", "r_c": "rad/s", "r_c_dot": "rad/s^2",
-    "chi_u": "m/s", "chi_r": "rad/s",
+    "d_r": "rad/s^2",
     SPEED_SETPOINT: "rad/s", SPEED_ACTUAL: "rad/s", ANGLE_SETPOINT: "rad", ANGLE_ACTUAL: "rad",
     LATENESS: "us",
 }
 """SI unit of every named field (psi_e = psi - psi_d, e_psi = psi - psi_F); a device's latency
-column is in us."""
+column is in us; a controller's diagnostics carry their own (:class:`Diagnostic`)."""
 
 
 # -- the records ----------------------------------------------------------------------------------
 
-SIM_ROW = Layout(CLOCK + VEHICLE + GUIDANCE + INPUTS + DISTURBANCE + ESTIMATES + FILTERS, UNITS)
-"""One tick of a simulation, as recorded in its tick table (``ticks.parquet``)."""
+SIM_ROW = Layout(CLOCK + VEHICLE + GUIDANCE + INPUTS + DISTURBANCE, UNITS)
+"""The fields every tick of a simulation records in its tick table (``ticks.parquet``),
+whatever the controller (:class:`SimRow` adds the controller's diagnostics)."""
 
 MEASURED_ROW = SIM_ROW + Layout(MEASURED, {m: UNITS[v] for m, v in zip(MEASURED, VEHICLE,
                                                                         strict=True)})
-"""One tick of a simulation whose sensors are modelled (:mod:`plant.sensors`): the
+"""The fields of a simulation whose sensors are modelled (:mod:`plant.sensors`): the
 :data:`SIM_ROW` (its vehicle state the true one) and then the state as measured,
-``x_meas`` ... ``r_meas`` (:data:`MEASURED`)."""
+``x_meas`` ... ``r_meas`` (:data:`MEASURED`); the controller's diagnostics follow."""
 
 VEHICLE_STATE = Layout(VEHICLE, UNITS)
 """The vehicle state tuple (:data:`plant.params.State`): x, y [m], psi [rad], u, v [m/s],
@@ -171,34 +169,58 @@ def device_latency_column(name: str) -> str:
     return f"{name}_latency_us"
 
 
-def bench_row(device_names: Sequence[str]) -> Layout:
-    """One tick of a bench run: the simulation's fields, the setpoints and actuals, the
-    lateness and each device's exchange latency."""
+def sim_layout(diagnostics: Sequence[Diagnostic] = (), measured: bool = False) -> Layout:
+    """One tick of a simulation whose controller declares ``diagnostics``: :data:`SIM_ROW`
+    (:data:`MEASURED_ROW` when the sensors are ``measured``), then each diagnostic with its
+    unit."""
+    head = MEASURED_ROW if measured else SIM_ROW
+    if not diagnostics:
+        return head
+    return head + Layout((d[0] for d in diagnostics), {d[0]: d[1] for d in diagnostics})
+
+
+def bench_row(device_names: Sequence[str], diagnostics: Sequence[Diagnostic] = ()) -> Layout:
+    """One tick of a bench run: the simulation's fields (with the controller's
+    ``diagnostics``), the setpoints and actuals, the lateness and each device's exchange
+    latency."""
     latencies = tuple(device_latency_column(name) for name in device_names)
-    return SIM_ROW + Layout(BENCH_FIELDS + latencies,
-                            {**UNITS, **dict.fromkeys(latencies, "us")})
+    return sim_layout(diagnostics) + Layout(BENCH_FIELDS + latencies,
+                                            {**UNITS, **dict.fromkeys(latencies, "us")})
 
 
 # -- writing records in one call ------------------------------------------------------------
 
-_output_head = attrgetter(*GUIDANCE, *INPUTS)
-_output_tail = attrgetter(*ESTIMATES, *FILTERS)
-_pack_sim = struct.Struct(f"{len(SIM_ROW)}d").pack_into
+output_head = attrgetter(*GUIDANCE, *INPUTS)
+"""``output_head(out)``: the standard fields of a controller's output, in :data:`SIM_ROW`
+order."""
 _pack_state = struct.Struct(f"{len(STATE)}d").pack_into
 
 
-def sim_row(tick: int, t: float, state: Sequence[float], out: ControlOutput,
-            d: Sequence[float]) -> tuple[float, ...]:
-    """One tick as a tuple in :data:`SIM_ROW` order: tick ``tick`` at ``t`` [s], vehicle
-    ``state``, the controller's output ``out``, disturbance ``d`` (allocates; for recorders)."""
-    return (float(tick), t, *state, *_output_head(out), *d, *_output_tail(out))
+class SimRow:
+    """The rows of a simulation whose controller declares ``diagnostics`` (and whose sensors
+    are modelled, when ``measured``): their :attr:`layout`, the getter of the diagnostics
+    (:attr:`tail`) and the packers."""
 
+    def __init__(self, diagnostics: Sequence[Diagnostic] = (), measured: bool = False) -> None:
+        self.layout = sim_layout(diagnostics, measured)
+        self.tail = diagnostic_getter(tuple(d[0] for d in diagnostics))
+        """``tail(out)``: the declared diagnostics of an output, in their order."""
+        self.pack_into = struct.Struct(f"{len(self.layout)}d").pack_into
+        """``pack_into(buffer, offset, *values)``: one row's floats, in :attr:`layout` order."""
 
-def pack_sim_row(buffer: Buffer, offset: int, tick: int, t: float, state: Sequence[float],
-                 out: ControlOutput, d: Sequence[float]) -> None:
-    """Write :func:`sim_row`'s values as float64 into ``buffer`` (anything writable with the
-    buffer protocol: a numpy array's bytes, an ``array('d')``) from byte ``offset``."""
-    _pack_sim(buffer, offset, tick, t, *state, *_output_head(out), *d, *_output_tail(out))
+    def row(self, tick: int, t: float, state: Sequence[float], out: ControlOutput,
+            d: Sequence[float], measured: Sequence[float] = ()) -> tuple[float, ...]:
+        """One tick as a tuple in :attr:`layout` order: tick ``tick`` at ``t`` [s], vehicle
+        ``state``, the controller's output ``out``, disturbance ``d``, the ``measured`` state
+        (when the sensors are modelled) (allocates; for recorders)."""
+        return (float(tick), t, *state, *output_head(out), *d, *measured, *self.tail(out))
+
+    def pack(self, buffer: Buffer, offset: int, tick: int, t: float, state: Sequence[float],
+             out: ControlOutput, d: Sequence[float], measured: Sequence[float] = ()) -> None:
+        """Write :meth:`row`'s values as float64 into ``buffer`` (anything writable with the
+        buffer protocol: a numpy array's bytes, an ``array('d')``) from byte ``offset``."""
+        self.pack_into(buffer, offset, tick, t, *state, *output_head(out), *d, *measured,
+                       *self.tail(out))
 
 
 def pack_state(buffer: Buffer, t: float, state: Sequence[float], d: Sequence[float],
@@ -208,7 +230,6 @@ def pack_state(buffer: Buffer, t: float, state: Sequence[float], d: Sequence[flo
 
 
 _output_guidance = attrgetter(*GUIDANCE, *DEMANDED)
-_pack_bench_row = struct.Struct(f"{len(SIM_ROW) + len(BENCH_FIELDS)}d").pack_into
 
 
 class BenchRow:
@@ -218,8 +239,13 @@ class BenchRow:
     The row's ``tau_u``, ``tau_r`` are what the plant applied (the forces of the reported
     actuators), not the controller's saturated demand."""
 
-    def __init__(self, device_names: Sequence[str]) -> None:
-        self.layout = bench_row(device_names)
+    def __init__(self, device_names: Sequence[str],
+                 diagnostics: Sequence[Diagnostic] = ()) -> None:
+        self.layout = bench_row(device_names, diagnostics)
+        sim = SimRow(diagnostics)
+        self.tail = sim.tail
+        """``tail(out)``: the controller's declared diagnostics (:class:`SimRow`)."""
+        self._pack = struct.Struct(f"{len(sim.layout) + len(BENCH_FIELDS)}d").pack_into
         self.values = array("d", bytes(8 * len(self.layout)))
         """The row, overwritten every tick (the ring copies it)."""
         self.latency = {name: self.layout.index[device_latency_column(name)]
@@ -238,10 +264,10 @@ class BenchRow:
         the latencies stay as the exchanges set them (:attr:`latency`). Returns
         :attr:`values`."""
         values = self.values
-        # SIM_ROW's groups in its order (APPLIED from the plant), then BENCH_FIELDS, in one
-        # call; tests/test_tick.py checks every field's place
-        _pack_bench_row(values, 0, tick, t, *self.vehicle(record), *_output_guidance(out),
-                        *self._applied_and_disturbance(record), *_output_tail(out),
-                        speed_sp, speed, angle_sp, angle, lateness_us)
+        # SIM_ROW's groups in its order (APPLIED from the plant), the diagnostics, then
+        # BENCH_FIELDS, in one call; tests/test_tick.py checks every field's place
+        self._pack(values, 0, tick, t, *self.vehicle(record), *_output_guidance(out),
+                   *self._applied_and_disturbance(record), *self.tail(out),
+                   speed_sp, speed, angle_sp, angle, lateness_us)
         return values
 

@@ -24,8 +24,9 @@ pytestmark = pytest.mark.usefixtures("matplotlib_fonts_loaded")
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "bench_configs" / "sil_paper.yaml"
 REQUIRED_COLUMNS = ("tick", "t", "x", "y", "psi", "u", "v", "r", "x_e", "y_e", "psi_e",
-                    "tau_u_cmd", "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r", "d_u_hat",
-                    "d_v_hat", "d_r_hat")
+                    "tau_u_cmd", "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r")
+BASELINE_DIAGNOSTICS = ("beta_c", "beta_c_dot", "r_c", "r_c_dot")
+"""What a baseline declares beyond the standard columns: its command filters, no ESO."""
 REQUIRED_METRICS = ("controller", "status", "ticks", "duration_s", "mse_p", "mse_a", "mse_u",
                     "mse_r", "mse_window_s", "tau_u_min", "tau_u_max", "tau_r_max_abs")
 FIGURES = ("fig2_path.png", "fig3_errors.png", "fig4_velocities.png", "fig5_inputs.png",
@@ -75,6 +76,9 @@ def test_run_writes_a_complete_run_directory(short_run: Path) -> None:
     assert "fig6_estimates.png" not in names and "ticks.csv" not in names  # csv: an export
     columns = read_ticks(short_run / "ticks.parquet")
     assert set(REQUIRED_COLUMNS) <= set(columns)
+    header = list(columns)
+    assert header[len(header) - len(BASELINE_DIAGNOSTICS):] == list(BASELINE_DIAGNOSTICS)
+    assert "d_u_hat" not in header
     ticks = columns["tick"]
     assert len(ticks) == 2000  # 2 s at 1 kHz
     assert (ticks == range(2000)).all()

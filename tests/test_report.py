@@ -9,10 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from controller.spec import SHIPPED
+from hil.controllers import diagnostics_of
 from hil.data.record import TickWriter, write_json
 from hil.data.report import FIGURES, envelope, find_limits, redraw
 from hil.data.rundir import read_ticks
-from hil.sim.loop import COLUMN_UNITS, TICK_COLUMNS
+from hil.sim.loop import COLUMN_UNITS
+
+UNITS = {**COLUMN_UNITS, **{d.name: d.unit for name in SHIPPED for d in diagnostics_of(name)}}
+"""Every column a shipped controller's run records, with its unit."""
 
 pytestmark = pytest.mark.usefixtures("matplotlib_fonts_loaded")
 
@@ -76,14 +81,14 @@ def test_a_partial_table_draws_only_the_figures_it_can(tmp_path: Path) -> None:
 def test_every_figure_column_is_a_recorded_column() -> None:
     drawn = {name for figure in FIGURES.values() for panel in figure.panels
              for curve in panel.curves for name in (curve.column, curve.reference) if name}
-    assert drawn <= set(TICK_COLUMNS), drawn - set(TICK_COLUMNS)
+    assert drawn <= set(UNITS), drawn - set(UNITS)
 
 
-@pytest.mark.parametrize("column", TICK_COLUMNS)
+@pytest.mark.parametrize("column", sorted(UNITS))
 def test_the_run_directory_doc_gives_each_column_its_unit(column: str) -> None:
     doc = (ROOT / "docs" / "run-directory.md").read_text(encoding="utf-8")
     rows = [line for line in doc.splitlines()
             if line.startswith("|") and re.search(rf"`{re.escape(column)}`", line)]
     assert rows, f"{column} is not documented"
     unit = rows[0].split("|")[2].strip()
-    assert unit == COLUMN_UNITS[column]
+    assert unit == UNITS[column]

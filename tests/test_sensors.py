@@ -13,11 +13,15 @@ from hil.campaign.spec import CampaignSpec
 from hil.campaign.sweep import run_campaign
 from hil.config.loader import load_config, read_yaml
 from hil.config.scenario import Scenario
+from hil.controllers import diagnostics_of
 from hil.data.report import read_ticks
 from hil.errors import ConfigError
 from hil.sim.loop import MEASURED_COLUMNS, TICK_COLUMNS, simulate
 from hil.sim.run import run_to_dir
 from plant.sensors import CHANNELS, Sensors, SensorSpec
+
+PROPOSED_DIAGNOSTICS = tuple(d.name for d in diagnostics_of("proposed"))
+"""The proposed controller's declared diagnostics: its columns after the measured state."""
 
 CONFIG = Path(__file__).resolve().parents[1] / "bench_configs" / "sil_paper.yaml"
 
@@ -80,7 +84,7 @@ def test_a_noisy_simulation_is_reproducible_and_records_true_and_measured_state(
     scenario = _noisy()
     first, second = simulate(scenario), simulate(scenario)
     assert first.status == "completed"
-    assert first.columns == TICK_COLUMNS + MEASURED_COLUMNS
+    assert first.columns == TICK_COLUMNS + MEASURED_COLUMNS + PROPOSED_DIAGNOSTICS
     assert np.array_equal(first.data, second.data)
     assert first.metrics == second.metrics
     other = simulate(_noisy(seed=4))
@@ -108,7 +112,7 @@ def test_the_run_directory_has_the_measured_columns(tmp_path: Path) -> None:
     config = load_config(CONFIG, ["duration_s=1", "plant.sensors.noise_u_m_s=0.05"])
     result = run_to_dir(config, tmp_path / "run")
     ticks = read_ticks(tmp_path / "run" / "ticks.parquet")
-    assert list(ticks) == list(TICK_COLUMNS + MEASURED_COLUMNS)
+    assert list(ticks) == list(TICK_COLUMNS + MEASURED_COLUMNS + PROPOSED_DIAGNOSTICS)
     assert np.array_equal(ticks["u_meas"], result["u_meas"])
 
 

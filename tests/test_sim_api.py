@@ -7,11 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controller import CONTROLLERS, build_controller
 from controller.base import OUTPUT_FIELDS, ControlOutput
-from controller.spec import ControllerSpec, ModelScale
+from controller.spec import SHIPPED, ControllerSpec, ModelScale
 from hil.config.scenario import Scenario
-from hil.sim.loop import COLUMN_UNITS, TICK_COLUMNS, simulate, tick_row
+from hil.controllers import build_controller, diagnostics_of
+from hil.errors import ConfigError
+from hil.sim.loop import COLUMN_UNITS, TICK_COLUMNS, simulate
+from hil.tick import SimRow
 from plant.params import InputLimits, State, VehicleParams
 from plant.paths import PathSpec, build_path
 
@@ -29,16 +31,32 @@ class ListRecorder:
         self.rows.append(tick_row(tick, t, state, out, d))
 
 
+tick_row = SimRow(diagnostics_of("proposed")).row
+
+
 def test_columns_are_unique_documented_and_cover_the_issue_list() -> None:
     required = ("tick", "t", "x", "y", "psi", "u", "v", "r", "x_e", "y_e", "psi_e", "tau_u_cmd",
                 "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r", "d_u_hat", "d_v_hat",
                 "d_r_hat", "w", "psi_d", "e_psi", "beta", "r_d", "beta_c", "r_c", "r_c_dot",
                 "x_F", "y_F", "u_d")
-    assert len(set(TICK_COLUMNS)) == len(TICK_COLUMNS)
-    assert set(required) <= set(TICK_COLUMNS)
+    layout = SimRow(diagnostics_of("proposed")).layout
+    columns = layout.names
+    assert len(set(columns)) == len(columns)
+    assert set(required) <= set(columns)
     assert set(COLUMN_UNITS) == set(TICK_COLUMNS)
-    # every controller output is recorded
+    assert set(layout.units) == set(columns)
+    # every standard controller output is recorded, whatever the controller
     assert set(OUTPUT_FIELDS) <= set(TICK_COLUMNS)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_each_controller_records_exactly_its_declared_diagnostics(name: str) -> None:
+    result = simulate(dataclasses.replace(SHORT, duration_s=0.01, controller=dataclasses.replace(
+        SHORT.controller, name=name)))
+    declared = tuple(d.name for d in diagnostics_of(name))
+    assert result.columns == TICK_COLUMNS + declared
+    assert {"beta_c", "r_c"} <= set(declared)
+    assert ("d_u_hat" in declared) == (name == "proposed")  # only the proposed one has ESOs
 
 
 def test_recorder_sees_every_tick_as_recorded_in_the_result() -> None:
@@ -49,6 +67,8 @@ def test_recorder_sees_every_tick_as_recorded_in_the_result() -> None:
     assert [row[0] for row in recorder.rows[:3]] == [0.0, 1.0, 2.0]
     assert result["t"][1] == pytest.approx(1e-3)
     assert np.array_equal(result["x"], result.data[:, TICK_COLUMNS.index("x")])
+    with pytest.raises(KeyError):
+        result["no_such_column"]
 
 
 def test_progress_is_called_at_most_about_100_times_and_ends_at_one() -> None:
@@ -81,7 +101,7 @@ def make(name: str, **spec: object) -> object:
                             build_path(PathSpec()), InputLimits(), 0.001)
 
 
-@pytest.mark.parametrize("name", CONTROLLERS)
+@pytest.mark.parametrize("name", SHIPPED)
 def test_controller_updates_one_output_in_place(name: str) -> None:
     controller = make(name)
     state: State = (8.0, -8.0, 1.57, 0.1, 0.0, 0.0)
@@ -98,7 +118,7 @@ def test_build_controller_gives_the_controller_the_scaled_model() -> None:
 
 
 def test_unknown_controller_is_refused_with_the_choices() -> None:
-    with pytest.raises(ValueError, match="sliding_mode"):
+    with pytest.raises(ConfigError, match="sliding_mode"):
         make("pid")
 
 

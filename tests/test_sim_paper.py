@@ -9,8 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from controller.spec import SHIPPED
 from hil.config.loader import load_config
 from hil.config.scenario import Scenario
+from hil.controllers import controller_class
 from hil.sim.loop import SimResult, simulate
 
 SIL_PAPER = Path(__file__).resolve().parents[1] / "bench_configs" / "sil_paper.yaml"
@@ -37,8 +39,12 @@ def after(result: SimResult, name: str, t0: float) -> np.ndarray:
 
 
 def test_sil_paper_yaml_is_the_section_5_default_scenario() -> None:
-    # the Scenario defaults are Section 5's values; the file spells them out
-    assert load_config(SIL_PAPER).scenario == Scenario()
+    # the Scenario defaults are Section 5's values; the file spells them out, with each shipped
+    # controller's options section
+    default = Scenario()
+    sections = {name: controller_class(name).Options() for name in SHIPPED}
+    assert load_config(SIL_PAPER).scenario == dataclasses.replace(
+        default, controller=dataclasses.replace(default.controller, sections=sections))
 
 
 def test_every_run_completes_all_ticks(runs: dict[str, SimResult]) -> None:

@@ -43,7 +43,13 @@ from hil.bench.layout import (
 )
 from hil.bench.safety import OverrunStorm, close_all, make_safe
 from hil.data.rundir import RunStatus
-from hil.errors import DeviceError, DeviceFaultError, HeartbeatLostError, HilError
+from hil.errors import (
+    ControllerError,
+    DeviceError,
+    DeviceFaultError,
+    HeartbeatLostError,
+    HilError,
+)
 from hil.realtime.clock import (
     PeriodicClock,
     RealtimeRequest,
@@ -52,7 +58,7 @@ from hil.realtime.clock import (
     fifo_for_process,
 )
 from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
-from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, BenchRow
+from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, BenchRow, output_head
 
 if TYPE_CHECKING:
     from controller.base import ControlOutput
@@ -244,7 +250,7 @@ class ControlLoop:
         u[i_state] = ProcState.RUNNING
         try:
             self.loop()
-        except DeviceError as err:
+        except (DeviceError, ControllerError) as err:
             self.stop(FAULTED, str(err), err.exit_code)
         except Exception as err:  # noqa: BLE001 - any failure of the tick ends in the safe state
             self.stop(FAULTED, f"the control tick failed: {err!r}", 1)
@@ -327,7 +333,7 @@ class ControlLoop:
         self.enable_devices(t0)  # everything else is set up: the drive's enable comes last
         # the steps, bound once (a method looked up per tick costs as much as a field write)
         outbox, st, i_surge = self.outbox, self.st, self.i_surge
-        read_state, control = self.read_state, self.controller.step
+        read_state, control = self.read_state, self.control
         allocate, exchange, settle = self.allocation.setpoints, self.exchange, self.settle_exchanges
         record, check_stops = self.record, self.check_stops
         wait, check_overruns = clock.wait, self.check_overruns
@@ -339,7 +345,9 @@ class ControlLoop:
                 state = read_state()
                 if state is None:
                     break
-                out = control(t, state)
+                out = control(tick, t, state)
+                if out is None:
+                    break
                 speed_sp, angle_sp = allocate(out.tau_u, out.tau_r, st[i_surge])
                 settle(*exchange(tick, speed_sp, angle_sp))
                 record(tick, t, out, speed_sp, angle_sp, lateness)
@@ -357,12 +365,14 @@ class ControlLoop:
         """Build what the ticks use: the controller and its allocation, the clock, the
         rudder's worker, the tick's records and their precomputed places; reset the controller
         on the plant's first state."""
-        from controller import build_controller
+        from hil.controllers import build_controller, diagnostics_of, step_fault
         from plant.paths import build_path
 
+        self.step_fault = step_fault
         job, settings = self.job, self.settings
         scenario = job.config.scenario
         self.dt = dt = 1.0 / settings.control_rate_hz
+        self.controller_name = scenario.controller.name
         self.controller = build_controller(scenario.controller, scenario.plant.vehicle,
                                            build_path(scenario.path), scenario.limits, dt)
         self.allocation = build_allocation(job.config)
@@ -376,7 +386,7 @@ class ControlLoop:
         self.propeller = self.devices.get(PROPELLER)
         self.rudder = self.devices.get(RUDDER)
         self.divider = {name: settings.device_divider(name) for name in names}
-        self.row = BenchRow(names)
+        self.row = BenchRow(names, diagnostics_of(self.controller_name))
         if len(self.row.layout) != job.shm.ring_width:
             raise ValueError(f"the ring's rows have {job.shm.ring_width} fields, the tick's "
                              f"{len(self.row.layout)}")
@@ -396,7 +406,10 @@ class ControlLoop:
         self.speed = self.angle = 0.0
         self.last_seq, self.last_fresh, self.last_overruns = -1, 0.0, 0
         self.state_block.read_into(self.st)
-        self.controller.reset(0.0, self.row.vehicle(self.st))
+        try:
+            self.controller.reset(0.0, self.row.vehicle(self.st))
+        except Exception as err:  # noqa: BLE001 - the controller's own failure, one sentence
+            raise ControllerError(self.step_fault(self.controller_name, 0, 0.0, err)) from err
 
     def _fault_injector(self) -> FaultInjector:
         from hil.bench.faults import FaultDispatcher, FaultInjector, ProcessHooks
@@ -430,6 +443,22 @@ class ControlLoop:
             return None
         state: State = self.row.vehicle(self.st)
         return state
+
+    def control(self, tick: int, t: float, state: State) -> ControlOutput | None:
+        """The controller's output for this tick, or None after stopping the run faulted
+        when it raised, returned a non-finite input or an output without the fields the
+        contract names (one sentence: :func:`hil.controllers.step_fault`)."""
+        try:
+            out = self.controller.step(t, state)
+            tau_u, tau_r = out.tau_u, out.tau_r
+            output_head(out), self.row.tail(out)  # the output has what the contract says
+        except Exception as err:  # noqa: BLE001 - the controller's own failure
+            self.stop(FAULTED, self.step_fault(self.controller_name, tick, t, err), 4)
+            return None
+        if tau_u - tau_u != 0.0 or tau_r - tau_r != 0.0:  # NaN or infinite
+            self.stop(FAULTED, self.step_fault(self.controller_name, tick, t, out=out), 4)
+            return None
+        return out
 
     def exchange(self, tick: int, speed_sp: float, angle_sp: float
                  ) -> tuple[Attempt | None, Attempt | None]:

@@ -59,8 +59,10 @@ def run_bench(config: Config, options: RunOptions | None = None) -> int:
     else:
         run_dir = make_run_dir(RUNS_DIR, config.name)
     from hil.config.loader import to_yaml
+    from hil.controllers import diagnostics_of
 
-    recorder = RunRecorder(run_dir, bench_row(list(config.devices)).names)
+    recorder = RunRecorder(run_dir, bench_row(
+        list(config.devices), diagnostics_of(config.scenario.controller.name)).names)
     recorder.write_config(to_yaml(config))
     dashboard = _dashboard(config, options.no_live)
     supervisor = Supervisor(config, settings, duration, recorder, options.faults,

@@ -96,7 +96,10 @@ class Supervisor:
         self.faults = list(faults or [])
         self.on_snapshot = on_snapshot
         self.device_names = list(config.devices)
-        self.layout = bench_row(self.device_names)
+        from hil.controllers import diagnostics_of
+
+        self.layout = bench_row(self.device_names,
+                                diagnostics_of(config.scenario.controller.name))
         self.columns = self.layout.names
         self._i_tick, self._i_t = self.layout.indices(("tick", "t"))
         self.kept_columns = tuple(c for c in self.columns if c in KEPT or c.endswith("_us"))

@@ -16,17 +16,12 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from controller.spec import CONTROLLER_NAMES
 from hil.errors import ConfigError
 
 
 def _controllers(text: str) -> list[str]:
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    for name in names:
-        if name not in CONTROLLER_NAMES:
-            raise argparse.ArgumentTypeError(
-                f"expected names among {', '.join(CONTROLLER_NAMES)}, got {name!r}")
-    return names
+    """``a,b`` as names (each checked as campaign.controllers.N by the campaign's spec)."""
+    return [n.strip() for n in text.split(",") if n.strip()]
 
 
 def add_sweep_parser(sub: Any, add_config: Any) -> None:

@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 import yaml
 
-from controller.spec import CONTROLLER_NAMES
 from hil.errors import ConfigError
 
 DISTRIBUTIONS = "uniform(a,b), normal(mu,sigma) or choice(a,b,...)"
@@ -118,10 +117,13 @@ class CampaignSpec:
         "unit": ""})
 
     def __post_init__(self) -> None:
+        from hil.controllers import controller_class
+
         for i, name in enumerate(self.controllers):
-            if name not in CONTROLLER_NAMES:
-                raise ConfigError(f"campaign.controllers.{i}",
-                                  "one of " + ", ".join(CONTROLLER_NAMES), name)
+            try:  # a registered name or an import path that keeps the contract
+                controller_class(name)
+            except ConfigError as err:
+                raise ConfigError(f"campaign.controllers.{i}", err.expected, name) from None
         if len(set(self.controllers)) != len(self.controllers):
             raise ConfigError("campaign.controllers", "a list without repeats",
                               self.controllers)

@@ -186,8 +186,16 @@ def resolve(data: Mapping[str, Any], file: str = "<config>") -> Config:
     for key in data:
         if key not in known:
             raise ConfigError(str(key), f"one of the sections {', '.join(known)}", key)
-    scenario_data = {k: v for k, v in data.items() if k in scenario_keys}
+    from hil.controllers import pop_sections, resolve_sections
+    from hil.vehicles import expand
+
+    scenario_data, controller_sections = pop_sections(
+        {k: v for k, v in data.items() if k in scenario_keys})
+    if "plant" in scenario_data:  # plant.vehicle: a set by name or file (hil/vehicles)
+        scenario_data["plant"] = expand(scenario_data["plant"], Path(file).parent)
     scenario: Scenario = schema.build(Scenario, scenario_data)
+    scenario = dataclasses.replace(scenario, controller=resolve_sections(
+        scenario.controller, controller_sections))
     devices = _devices(data.get("devices"))
     controller = scenario_data.get("controller")
     if devices and not (isinstance(controller, Mapping) and "rate_hz" in controller):
@@ -290,6 +298,7 @@ def to_data(config: Config) -> dict[str, Any]:
     drivers' and emulators' options included, derived keys left out (:func:`resolve` accepts
     it back as it is)."""
     data: dict[str, Any] = schema.dump(config.scenario)
+    data["controller"].update(data["controller"].pop("sections"))  # controller.<name>: {...}
     if config.devices:
         data["bench"] = schema.dump(config.bench, {"control_rate_hz": "controller.rate_hz"})
         data["actuators"] = schema.dump(config.actuators)

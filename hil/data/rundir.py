@@ -28,9 +28,9 @@ CONFIG_FILE = "config.yaml"
 
 class RunStatus(StrEnum):
     """How a run ended (``metrics.json``'s ``status``), the same words for a simulation and a
-    bench run. A simulation ends ``completed``, ``diverged``, ``interrupted`` or ``error``; a
-    bench run ``completed``, ``interrupted`` or ``faulted``; either is ``lost`` when its
-    process was killed."""
+    bench run. A simulation ends ``completed``, ``diverged``, ``faulted`` (its controller
+    failed), ``interrupted`` or ``error``; a bench run ``completed``, ``interrupted`` or
+    ``faulted``; either is ``lost`` when its process was killed."""
 
     COMPLETED = "completed"
     """Every planned tick ran."""
@@ -41,7 +41,8 @@ class RunStatus(StrEnum):
     """Stopped by Ctrl-C or SIGTERM."""
     FAULTED = "faulted"
     """A bench run stopped by a device fault or a safety stop (lost heartbeat, overrun storm,
-    non-finite plant state, a dead process); the actuators were made safe."""
+    non-finite plant state, a dead process), the actuators made safe; or a simulation or bench
+    run whose controller failed (raised, returned a non-finite input)."""
     ERROR = "error"
     """The software failed (an exception, named in ``error``)."""
     LOST = "lost"

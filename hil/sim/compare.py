@@ -1,4 +1,5 @@
-"""``hil compare``: the three controllers on one scenario, Table 1 beside the paper's.
+"""``hil compare``: controllers on one scenario (the shipped three by default, any list of
+registered names or import paths), Table 1 beside the paper's.
 
 Each controller runs into its own run directory ``OUT/<controller>/``; ``OUT/comparison.json``
 holds every run's metrics, the paper's Table 1 (with the errata's reading), and the paper's
@@ -17,11 +18,13 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
-from controller.spec import CONTROLLER_NAMES
+from controller.spec import SHIPPED
 from hil.config.loader import Config, to_data
+from hil.controllers import controller_class, with_controller
 from hil.data.record import METRICS_FILE, read_json, write_json
 from hil.data.report import RunData, draw_figures, load_run
 from hil.data.rundir import RunStatus, run_status
+from hil.errors import ConfigError
 from hil.sim.run import run_to_dir, with_scenario
 
 COMPARISON_FILE = "comparison.json"
@@ -49,7 +52,7 @@ ProgressFactory = Callable[[str], Callable[[float], None] | None]
 
 def run_comparison(config: Config, out_dir: str | Path,
                    progress_for: ProgressFactory | None = None,
-                   controllers: Sequence[str] = CONTROLLER_NAMES, figures: bool = True
+                   controllers: Sequence[str] = SHIPPED, figures: bool = True
                    ) -> dict[str, Any]:
     """Run each of ``controllers`` on ``config``'s scenario into ``out_dir/<name>/``, write
     ``comparison.json`` and (if ``figures``) the overlaid figures into ``out_dir``; returns the
@@ -58,13 +61,17 @@ def run_comparison(config: Config, out_dir: str | Path,
     out_dir.mkdir(parents=True, exist_ok=True)
     runs: dict[str, dict[str, Any]] = {}
     drawn: list[RunData] = []
-    for name in controllers:
-        spec = dataclasses.replace(config.scenario.controller, name=name)
+    labels = {name: controller_class(name).name for name in controllers}  # all resolve first
+    if len(set(labels.values())) < len(labels):
+        raise ConfigError("--controllers", "controllers of different names", ",".join(controllers))
+    for given, name in labels.items():
+        spec = with_controller(config.scenario.controller, given)
         run_config = with_scenario(config, dataclasses.replace(config.scenario, controller=spec))
         progress = progress_for(name) if progress_for else None
         result = run_to_dir(run_config, out_dir / name, progress)
         metrics = read_json(out_dir / name / METRICS_FILE)
-        runs[name] = {"run_dir": name, "metrics": metrics, "status": result.status}
+        runs[name] = {"run_dir": name, "metrics": metrics, "status": result.status,
+                      **({"reason": result.reason} if result.reason else {})}
         if figures:
             drawn.append(RunData(LABELS.get(name, name),
                                  {column: result[column] for column in result.columns},

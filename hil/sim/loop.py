@@ -7,12 +7,15 @@ state as the sensors measure it (:mod:`plant.sensors`: the exact state unless
 beside the true one, :data:`hil.tick.MEASURED_ROW`), the disturbance is evaluated at the true
 (t_k, u, v, r), the tick is recorded, and the plant is advanced by one RK4 step of dt with the
 applied inputs and disturbance held. The metrics are of the true state.
+
+A controller that raises in ``step``, returns a non-finite applied input or an output without
+the fields the contract names while the state is sane ends the run ``faulted`` with one
+sentence in ``SimResult.reason``; a state that blew up ends it ``diverged``.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,12 +23,12 @@ from typing import Protocol
 
 import numpy as np
 
-from controller import build_controller
 from controller.base import ControlOutput
 from controller.metrics import MetricValue, compute_metrics
 from hil.config.scenario import Scenario
+from hil.controllers import build_controller, diagnostics_of, step_fault
 from hil.data.rundir import RunStatus
-from hil.tick import MEASURED_ROW, SIM_ROW, VEHICLE_STATE, Layout, pack_sim_row, sim_row
+from hil.tick import MEASURED_ROW, SIM_ROW, VEHICLE_STATE, Layout, SimRow, output_head
 from plant.disturbances import Disturbance3, build_disturbance
 from plant.model import Coefficients, rk4_step
 from plant.params import State
@@ -33,13 +36,12 @@ from plant.paths import build_path
 from plant.sensors import MEASURED, Sensors
 
 TICK_COLUMNS: tuple[str, ...] = SIM_ROW.names
-"""Ordered column names of one tick row (:data:`hil.tick.SIM_ROW`)."""
+"""Ordered names of the columns every tick row starts with (:data:`hil.tick.SIM_ROW`); the
+measured state (when the sensors are modelled) and the controller's declared diagnostics
+follow (:func:`row_of`)."""
 
 COLUMN_UNITS: dict[str, str] = SIM_ROW.units
 """SI unit of each column of :data:`TICK_COLUMNS` (:data:`hil.tick.UNITS`)."""
-
-tick_row = sim_row
-"""One tick as floats in :data:`TICK_COLUMNS` order (:func:`hil.tick.sim_row`)."""
 
 MEASURED_COLUMNS: tuple[str, ...] = MEASURED
 """The measured state's columns, after :data:`TICK_COLUMNS` when the sensors are modelled."""
@@ -47,8 +49,13 @@ MEASURED_UNITS: dict[str, str] = {name: MEASURED_ROW.units[name] for name in MEA
 """SI unit of each column of :data:`MEASURED_COLUMNS` (that of the true channel)."""
 
 
+def _blown_up(state: State) -> bool:
+    """Whether the vehicle state is no longer a state (non-finite or absurdly large)."""
+    return not all(map(math.isfinite, state)) or max(map(abs, state)) > 1e12
+
+
 class Recorder(Protocol):
-    """Receives every tick of a run (e.g. a CSV writer calling :func:`tick_row`)."""
+    """Receives every tick of a run (e.g. a writer calling :meth:`hil.tick.SimRow.row`)."""
 
     def record(self, tick: int, t: float, state: State, out: ControlOutput,
                d: Disturbance3, measured: State | None = None) -> None:
@@ -57,10 +64,15 @@ class Recorder(Protocol):
         ...
 
 
+def rows_of(scenario: Scenario) -> SimRow:
+    """The tick rows of ``scenario``: :data:`hil.tick.SIM_ROW` (:data:`hil.tick.MEASURED_ROW`
+    when its sensors are modelled), then its controller's declared diagnostics."""
+    return SimRow(diagnostics_of(scenario.controller.name), not scenario.plant.sensors.exact)
+
+
 def row_of(scenario: Scenario) -> Layout:
-    """The tick row of ``scenario``: :data:`hil.tick.SIM_ROW`, or
-    :data:`hil.tick.MEASURED_ROW` when its sensors are modelled."""
-    return SIM_ROW if scenario.plant.sensors.exact else MEASURED_ROW
+    """The layout of a tick row of ``scenario`` (:func:`rows_of`)."""
+    return rows_of(scenario).layout
 
 
 def columns_of(scenario: Scenario) -> tuple[str, ...]:
@@ -75,9 +87,10 @@ def units_of(scenario: Scenario) -> dict[str, str]:
 
 @dataclass
 class SimResult:
-    """The recorded series of a run (``data[k]`` is tick k in :data:`TICK_COLUMNS` order) and
-    its metrics. ``status`` is ``completed`` or ``diverged`` (then ``data`` stops at the last
-    finite tick; :class:`hil.data.rundir.RunStatus`)."""
+    """The recorded series of a run (``data[k]`` is tick k in ``columns`` order) and its
+    metrics. ``status`` is ``completed``, ``diverged`` (then ``data`` stops at the last finite
+    tick) or ``faulted`` (the controller failed: ``reason`` says how; ``data`` stops before
+    that tick; :class:`hil.data.rundir.RunStatus`)."""
 
     scenario: Scenario
     data: np.ndarray
@@ -85,10 +98,15 @@ class SimResult:
     status: str = RunStatus.COMPLETED
     elapsed_s: float = 0.0
     columns: tuple[str, ...] = field(default=TICK_COLUMNS)
+    units: dict[str, str] = field(default_factory=lambda: dict(COLUMN_UNITS))
+    reason: str = ""
 
     def __getitem__(self, name: str) -> np.ndarray:
-        """The series of column ``name`` (a view)."""
-        return self.data[:, self.columns.index(name)]
+        """The series of column ``name`` (a view); KeyError for a column the run lacks."""
+        try:
+            return self.data[:, self.columns.index(name)]
+        except ValueError:
+            raise KeyError(name) from None
 
     @property
     def ticks(self) -> int:
@@ -107,44 +125,60 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
     path = build_path(scenario.path)
     disturbance = build_disturbance(scenario.plant.disturbance)
     controller = build_controller(spec, scenario.plant.vehicle, path, scenario.limits, dt)
+    rows = rows_of(scenario)
     initial = scenario.plant.initial
     state: State = initial.state()
-    controller.reset(0.0, state, initial.w0)
+    fault = ""
+    try:
+        controller.reset(0.0, state, initial.w0)
+    except Exception as err:  # noqa: BLE001 - the controller's failure, said in one sentence
+        fault = step_fault(spec.name, 0, 0.0, err)
     sensors = None if scenario.plant.sensors.exact else Sensors(scenario.plant.sensors, dt, state)
-    columns = columns_of(scenario)
 
-    data = np.empty((n, len(columns)))
-    pack_row = pack_sim_row  # in place, ~3x faster than data[k] = row
-    pack_measured = struct.Struct(f"{len(MEASURED)}d").pack_into
-    row_bytes = 8 * len(columns)
-    measured_at = 8 * len(SIM_ROW)
+    data = np.empty((n, len(rows.layout)))
+    pack_into, head_of, tail_of = rows.pack_into, output_head, rows.tail  # in place, ~3x
+    row_bytes = 8 * len(rows.layout)                                      # faster than data[k]
     measured: State | None = None
     raw = data.data.cast("B")  # the array's own bytes, C order
     i_u, i_v, i_r = VEHICLE_STATE.indices(("u", "v", "r"))
     step, advance = controller.step, rk4_step
     every = max(1, n // 100)
-    ticks = n
+    ticks = 0 if fault else n
     started = time.perf_counter()
-    for k in range(n):
+    for k in range(0 if fault else n):
         t = k * dt
         try:
             if sensors is not None:
                 measured = sensors.measure(k, state)
             out = step(t, state if measured is None else measured)
+            tau_u, tau_r = out.tau_u, out.tau_r
+            head, tail = head_of(out), tail_of(out)  # the output has what the contract says
+            if tau_u - tau_u != 0.0 or tau_r - tau_r != 0.0:  # NaN or infinite
+                ticks = k
+                if not _blown_up(state):
+                    fault = step_fault(spec.name, k, t, out=out)
+                break
+        except Exception as err:  # noqa: BLE001 - math domain/overflow of a blown-up state,
+            ticks = k             # or the controller's own failure
+            if not _blown_up(state):
+                fault = step_fault(spec.name, k, t, err)
+            break
+        try:
             d = disturbance(t, state[i_u], state[i_v], state[i_r])
         except (ArithmeticError, ValueError):  # math domain/overflow: the state blew up
             ticks = k
             break
-        pack_row(raw, k * row_bytes, k, t, state, out, d)
-        if measured is not None:
-            pack_measured(raw, k * row_bytes + measured_at, *measured)
+        if measured is None:
+            pack_into(raw, k * row_bytes, k, t, *state, *head, *d, *tail)
+        else:
+            pack_into(raw, k * row_bytes, k, t, *state, *head, *d, *measured, *tail)
         if recorder is not None:
             if measured is None:
                 recorder.record(k, t, state, out, d)
             else:
                 recorder.record(k, t, state, out, d, measured)
         try:
-            state = advance(coeffs, state, out.tau_u, out.tau_r, d, dt)
+            state = advance(coeffs, state, tau_u, tau_r, d, dt)
         except (ArithmeticError, ValueError):
             ticks = k + 1
             break
@@ -155,15 +189,18 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
             if progress is not None:
                 progress(k / n)
     elapsed = time.perf_counter() - started
-    status = RunStatus.COMPLETED if ticks == n else RunStatus.DIVERGED
+    status = (RunStatus.FAULTED if fault else RunStatus.COMPLETED if ticks == n
+              else RunStatus.DIVERGED)
     data = data[:ticks]
     if progress is not None:
         progress(1.0)
-    result = SimResult(scenario, data, {}, status, elapsed, columns)
+    result = SimResult(scenario, data, {}, status, elapsed, rows.layout.names,
+                       rows.layout.units, fault)
     window = (scenario.metrics.window_start_s, scenario.metrics.window_end_s)
     series = result if sensors is None else true_errors(result)
     result.metrics = {"controller": spec.name, "status": status, "ticks": result.ticks,
                       "duration_s": result.ticks * dt, "rate_hz": spec.rate_hz,
+                      **({"reason": fault} if fault else {}),
                       **compute_metrics(series, scenario.limits, window, dt)}
     return result
 

@@ -20,8 +20,8 @@ from hil.config.scenario import Scenario
 from hil.data.rebuild import sim_metrics
 from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter
 from hil.data.rundir import RunStatus, count_rows, read_ticks
-from hil.sim.loop import SimResult, columns_of, simulate, units_of
-from hil.tick import sim_row
+from hil.sim.loop import SimResult, rows_of, simulate
+from hil.tick import SimRow
 from plant.disturbances import Disturbance3
 from plant.params import State
 
@@ -30,15 +30,16 @@ class CsvRecorder:
     """:class:`hil.sim.loop.Recorder` that appends each tick to a tick table's writer (CSV or
     Parquet: anything with ``write(row)``)."""
 
-    def __init__(self, writer: TickWriter | BackgroundTickWriter | Any) -> None:
+    def __init__(self, writer: TickWriter | BackgroundTickWriter | Any, rows: SimRow) -> None:
         self._write = writer.write
+        self._row = rows.row
 
     def record(self, tick: int, t: float, state: State, out: ControlOutput,
                d: Disturbance3, measured: State | None = None) -> None:
-        """Write tick ``tick`` (time ``t`` [s]) as one row of :data:`hil.tick.SIM_ROW` (then
-        the ``measured`` state, when the sensors are modelled: :data:`hil.tick.MEASURED_ROW`)."""
-        row = sim_row(tick, t, state, out, d)
-        self._write(row if measured is None else row + measured)
+        """Write tick ``tick`` (time ``t`` [s]) as one row of the run's layout
+        (:func:`hil.sim.loop.rows_of`: with the ``measured`` state when the sensors are
+        modelled, then the controller's diagnostics)."""
+        self._write(self._row(tick, t, state, out, d, () if measured is None else measured))
 
 
 def with_scenario(config: Config, scenario: Scenario) -> Config:
@@ -58,20 +59,24 @@ def run_to_dir(config: Config, run_dir: str | Path,
     ``error``) and the exception propagates.
     """
     scenario = config.scenario
-    recorder = RunRecorder(run_dir, columns_of(scenario), background=background,
-                           units=units_of(scenario))
+    rows = rows_of(scenario)
+    recorder = RunRecorder(run_dir, rows.layout.names, background=background,
+                           units=rows.layout.units)
     recorder.write_config(to_yaml(config))
     rate_hz = scenario.controller.rate_hz
     recorder.event("start", 0, 0.0, controller=scenario.controller.name,
                    duration_s=scenario.duration_s, rate_hz=rate_hz)
     started = time.perf_counter()
     try:
-        result = simulate(scenario, CsvRecorder(recorder.ticks), progress)
+        result = simulate(scenario, CsvRecorder(recorder.ticks, rows), progress)
     except BaseException as err:
         status = RunStatus.INTERRUPTED if isinstance(err, KeyboardInterrupt) else RunStatus.ERROR
         _finish_cut_short(recorder, scenario, status, err)
         raise
     wall_s = time.perf_counter() - started
+    if result.reason:
+        recorder.event("controller_fault", result.ticks, result.ticks / rate_hz,
+                       message=result.reason)
     recorder.event("end", max(result.ticks - 1, 0), max(result.ticks - 1, 0) / rate_hz,
                    status=result.status)
     metrics: dict[str, Any] = {**result.metrics, "elapsed_s": wall_s,

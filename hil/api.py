@@ -1,0 +1,192 @@
+"""The Python API for scripts and notebooks: load a config, simulate, compare, read runs.
+
+    import hil
+    config = hil.load("bench_configs/sil_paper.yaml", overrides={"duration_s": 60})
+    run = hil.simulate(config)
+    run.metrics["mse_p"], run.ticks["y_e"], run.ticks.units["y_e"]
+    run.save("runs/mine")
+    again = hil.open_run("runs/mine")           # a simulation's or a bench run's directory
+    runs = hil.compare(config, controllers=["proposed", "los_pid"])
+
+Nothing here prints or exits: mistakes are the project's exceptions (:mod:`hil.errors`),
+a ConfigError for a config, a controller or a directory that is not what was expected.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from hil.config.loader import Config, load_config, to_yaml
+from hil.errors import ConfigError
+
+
+class Ticks(Mapping[str, np.ndarray]):
+    """A run's tick table: each column by name as a numpy array, in recorded order, with its
+    SI unit in :attr:`units`."""
+
+    def __init__(self, columns: Mapping[str, np.ndarray], units: Mapping[str, str]) -> None:
+        self._columns = dict(columns)
+        self.units: dict[str, str] = {name: units.get(name, "") for name in self._columns}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._columns[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._columns)
+
+    def __len__(self) -> int:
+        return len(self._columns)
+
+    @property
+    def rows(self) -> int:
+        """Number of ticks recorded."""
+        return len(next(iter(self._columns.values()))) if self._columns else 0
+
+    def __repr__(self) -> str:
+        return f"Ticks({self.rows} rows: {', '.join(self._columns)})"
+
+
+@dataclasses.dataclass
+class Run:
+    """One run: its ``metrics`` (as ``metrics.json`` holds them), its ``ticks``, the resolved
+    ``config`` (plain data, as ``config.yaml`` holds it) and its ``events``."""
+
+    metrics: dict[str, Any]
+    ticks: Ticks
+    config: dict[str, Any]
+    events: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+
+    @property
+    def status(self) -> str:
+        """How the run ended (:class:`hil.data.rundir.RunStatus`: ``completed``,
+        ``diverged``, ``faulted``, ...)."""
+        return str(self.metrics.get("status", ""))
+
+    def save(self, run_dir: str | Path) -> Path:
+        """Write the run directory ``run_dir`` as ``hil run`` does (config.yaml, ticks.parquet
+        with each column's unit, events.jsonl, metrics.json; no figures: ``hil report DIR``
+        draws them)."""
+        from hil.data.record import RunRecorder
+
+        recorder = RunRecorder(run_dir, tuple(self.ticks), units=self.ticks.units)
+        try:
+            recorder.write_config(yaml.safe_dump(self.config, sort_keys=False))
+            table = np.column_stack([self.ticks[c] for c in self.ticks]) if len(self.ticks) \
+                else np.empty((0, 0))
+            for row in table:
+                recorder.tick(row.tolist())
+            for event in self.events:
+                fields = {k: v for k, v in event.items() if k not in ("kind", "tick", "t")}
+                recorder.event(event["kind"], event["tick"], event["t"], **fields)
+        finally:
+            recorder.finish(self.metrics)
+        return Path(run_dir)
+
+
+def load(path: str | Path, overrides: Mapping[str, Any] | Iterable[str] = ()) -> Config:
+    """The typed config of the YAML file ``path`` with ``overrides`` applied: a mapping of
+    dotted keys to values (``{"plant.initial.x": 4}``) or ``"KEY=VALUE"`` strings as
+    ``--set`` takes them."""
+    if isinstance(overrides, Mapping):
+        overrides = [f"{key}={json.dumps(value)}" for key, value in overrides.items()]
+    return load_config(path, list(overrides))
+
+
+def _config(config: Config | str | Path) -> Config:
+    return config if isinstance(config, Config) else load(config)
+
+
+def simulate(config: Config | str | Path) -> Run:
+    """Run ``config``'s scenario faster than real time, in memory (no files)."""
+    from hil.data.record import _json_ready  # the recorder's rules: what metrics.json holds
+    from hil.sim.loop import simulate as run_scenario
+
+    config = _config(config)
+    if config.has_devices:
+        raise ConfigError("devices", "absent for hil.simulate (a config with devices is a "
+                          "bench run: hil run CONFIG)", ", ".join(config.devices), config.file)
+    result = run_scenario(config.scenario)
+    metrics = json.loads(json.dumps(_json_ready(
+        {**result.metrics, "elapsed_s": result.elapsed_s})))
+    ticks = Ticks({name: result[name] for name in result.columns}, result.units)
+    events = [{"kind": "start", "tick": 0, "t": 0.0,
+               "controller": config.scenario.controller.name}]
+    if result.reason:
+        events.append({"kind": "controller_fault", "tick": result.ticks,
+                       "t": result.ticks / config.scenario.controller.rate_hz,
+                       "message": result.reason})
+    return Run(metrics, ticks, _plain(to_yaml(config)), events)
+
+
+def compare(config: Config | str | Path, controllers: Sequence[str] = ()) -> dict[str, Run]:
+    """Each of ``controllers`` (registered names or import paths; default: the shipped three)
+    on ``config``'s scenario, by the controller's name."""
+    from controller.spec import SHIPPED
+    from hil.controllers import controller_class, with_controller
+
+    config = _config(config)
+    runs: dict[str, Run] = {}
+    for given in controllers or SHIPPED:
+        spec = with_controller(config.scenario.controller, given)
+        scenario = dataclasses.replace(config.scenario, controller=spec)
+        runs[controller_class(given).name] = simulate(dataclasses.replace(config,
+                                                                         scenario=scenario))
+    return runs
+
+
+def open_run(run_dir: str | Path) -> Run:
+    """Read the run directory ``run_dir`` (of ``hil run``, a bench run or :meth:`Run.save`)
+    through the one reader of run directories (:mod:`hil.data.rundir`; an old ``ok`` status
+    reads as ``completed``)."""
+    from hil.data.rundir import (
+        EVENTS_FILE,
+        METRICS_FILE,
+        TICKS_PARQUET,
+        read_config,
+        read_events,
+        read_metrics,
+        read_ticks,
+        ticks_path,
+    )
+
+    run_dir = Path(run_dir)
+    if not ticks_path(run_dir).is_file() or not (run_dir / METRICS_FILE).is_file():
+        raise ConfigError("", f"a run directory with {TICKS_PARQUET} (or ticks.csv) and "
+                          f"{METRICS_FILE}", None, str(run_dir))
+    config = read_config(run_dir)
+    events = read_events(run_dir / EVENTS_FILE) if (run_dir / EVENTS_FILE).is_file() else []
+    columns = read_ticks(ticks_path(run_dir))
+    return Run(read_metrics(run_dir), Ticks(columns, _units(columns, config)), config, events)
+
+
+def _units(columns: Iterable[str], config: Mapping[str, Any]) -> dict[str, str]:
+    """The unit of each column: the tick's named fields (:data:`hil.tick.UNITS`, the bench's
+    included; a device's latency in us), the controller's declared diagnostics when its class
+    can be found here, else none."""
+    from hil.tick import UNITS
+
+    units = dict(UNITS)
+    name = (config.get("controller") or {}).get("name")
+    if isinstance(name, str):
+        from hil.controllers import diagnostics_of
+
+        with contextlib.suppress(ConfigError):  # not installed here: no units for its columns
+            units.update({d.name: d.unit for d in diagnostics_of(name)})
+    return {c: units.get(c, "us" if c.endswith("_latency_us") else "") for c in columns}
+
+
+def _plain(yaml_text: str) -> dict[str, Any]:
+    """The resolved config as the plain data ``config.yaml`` holds."""
+    data = yaml.safe_load(yaml_text)
+    return data if isinstance(data, dict) else {}
+
+
+__all__ = ["Run", "Ticks", "compare", "load", "open_run", "simulate"]

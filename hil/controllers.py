@@ -1,0 +1,213 @@
+"""Which class a ``controller.name`` means, whether it keeps the contract, and building it.
+
+``controller.name`` is either a name registered in the entry-point group ``hil.controllers``
+(hil's own three are registered that way in pyproject.toml; a package adds its own in its
+``[project.entry-points."hil.controllers"]``) or an import path ``"package.module:Class"``.
+The class must keep the contract of :mod:`controller.contract`; its options section is
+``controller.<Class.name>``, built into ``Class.Options`` by the config's schema validator.
+
+Every mistake here is one sentence: a :class:`~hil.errors.ConfigError` on ``controller.name``
+for a name that does not resolve or a class that breaks the contract (exit 2), a
+:class:`~hil.errors.ControllerError` for a controller that fails while it runs (exit 4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.metadata as metadata
+import inspect
+import math
+import re
+from collections.abc import Mapping
+from typing import Any, cast
+
+from controller.base import OUTPUT_FIELDS
+from controller.contract import Controller, ControllerSetup, Diagnostic
+from controller.spec import ControllerSpec
+from drivers import registry
+from hil.errors import ConfigError, ControllerError
+from plant.params import InputLimits, VehicleParams
+from plant.paths import Path
+
+GROUP = "hil.controllers"
+"""Entry-point group: a controller's registered name -> its class (``module:Class``)."""
+
+KEY = "controller.name"
+
+RESERVED_COLUMNS = frozenset(
+    ("tick", "t", "x", "y", "psi", "u", "v", "r", "d_u", "d_v", "d_r", *OUTPUT_FIELDS,
+     "speed_sp_rad_s", "speed_rad_s", "angle_sp_rad", "angle_rad", "lateness_us"))
+"""Tick columns the simulation and the bench record themselves: no diagnostic may take one."""
+
+_IDENTIFIER = re.compile(r"[a-z_][a-z0-9_]*")
+
+
+def registered() -> Mapping[str, metadata.EntryPoint]:
+    """The registered controllers by name, from every installed distribution (the first on
+    ``sys.path`` wins a name given twice), read as the device backends are
+    (:func:`drivers.registry.registered`, cached: :func:`refresh` after installing one)."""
+    return registry.registered(GROUP)
+
+
+def refresh() -> None:
+    """Forget the entry points read so far (and importlib's path caches)."""
+    registry.refresh()
+
+
+def _known() -> str:
+    names = ", ".join(map(repr, sorted(registered()))) or "none registered (is hil installed?)"
+    return f"a registered controller ({names}) or an import path 'package.module:Class'"
+
+
+def controller_class(name: str) -> type[Controller]:
+    """The class ``name`` means (registered name or ``module:Class``), checked against the
+    contract; ConfigError on ``controller.name`` otherwise."""
+    if ":" in name:
+        module_name, _, attr = name.partition(":")
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as err:
+            raise ConfigError(KEY, f"{_known()}; module {module_name!r} cannot be imported "
+                              f"({err})", name) from None
+        cls = getattr(module, attr, None)
+        if cls is None:
+            raise ConfigError(KEY, f"{_known()}; module {module_name!r} has no {attr!r}",
+                              name) from None
+    else:
+        entry = registered().get(name)
+        if entry is None:
+            raise ConfigError(KEY, _known(), name)
+        try:
+            cls = entry.load()
+        except (ImportError, AttributeError) as err:
+            raise ConfigError(KEY, f"a loadable controller; its entry point {entry.value!r} "
+                              f"fails ({err})", name) from None
+    problem = contract_problem(cls)
+    if problem is None and ":" not in name and cls.name != name:
+        problem = f"it is registered as {name!r} but its name is {cls.name!r}"
+    if problem:
+        raise ConfigError(KEY, f"a class that keeps the controller contract "
+                          f"(docs/controllers.md); {problem}", name)
+    return cast("type[Controller]", cls)
+
+
+def contract_problem(cls: object) -> str | None:
+    """What ``cls`` lacks of the contract of :mod:`controller.contract`, or None."""
+    if not isinstance(cls, type):
+        return f"{cls!r} is not a class"
+    label = cls.__qualname__
+    name = getattr(cls, "name", None)
+    if not isinstance(name, str) or not _IDENTIFIER.fullmatch(name):
+        return f"{label}.name must be a lower-case identifier (its options section)"
+    options = getattr(cls, "Options", None)
+    if not (isinstance(options, type) and dataclasses.is_dataclass(options)):
+        return f"{label}.Options must be a dataclass of its options"
+    diagnostics = getattr(cls, "diagnostics", None)
+    if not isinstance(diagnostics, tuple) or not all(
+            isinstance(d, tuple) and len(d) == 3 and all(isinstance(x, str) for x in d)
+            for d in diagnostics):
+        return f"{label}.diagnostics must be a tuple of Diagnostic(name, unit, doc)"
+    names = [d[0] for d in diagnostics]
+    clash = sorted(set(names) & RESERVED_COLUMNS) or sorted(
+        n for n in set(names) if names.count(n) > 1 or not n.isidentifier())
+    if clash:
+        return f"{label}.diagnostics may not use the names {', '.join(clash)}"
+    for method in ("reset", "step"):
+        if not callable(getattr(cls, method, None)):
+            return f"{label} has no {method}() method"
+    try:
+        inspect.signature(cls).bind(None, None)
+    except TypeError:
+        return f"{label}(options, setup) is not how its constructor is called"
+    except ValueError:
+        pass  # no signature to read (a C class): its call will tell
+    return None
+
+
+def section(spec: ControllerSpec, cls: type[Controller]) -> Any:
+    """The options of ``cls`` in ``spec`` (its section ``controller.<name>``, or the
+    defaults of ``cls.Options``)."""
+    options = spec.sections.get(cls.name)
+    return options if options is not None else cls.Options()
+
+
+def diagnostics_of(name: str) -> tuple[Diagnostic, ...]:
+    """The declared diagnostics of the controller ``name``."""
+    return tuple(Diagnostic(*d) for d in controller_class(name).diagnostics)
+
+
+def build_controller(spec: ControllerSpec, params: VehicleParams, path: Path,
+                     limits: InputLimits, dt: float) -> Controller:
+    """The controller ``spec.name`` run every ``dt`` [s] on ``path``, believing in the model
+    ``spec.model_error.apply(params)``, with its options section from ``spec``."""
+    cls = controller_class(spec.name)
+    setup = ControllerSetup(spec.model_error.apply(params), path, limits, dt, spec.u_d,
+                            spec.lookahead_m, spec.saturate_baselines)
+    try:
+        return cast("Controller", cast("Any", cls)(section(spec, cls), setup))
+    except Exception as err:  # noqa: BLE001 - the plug-in's mistake, said in one sentence
+        raise ControllerError(f"controller {spec.name}: building it raised "
+                              f"{type(err).__name__}: {err}") from err
+
+
+def step_fault(name: str, tick: int, t: float, err: BaseException | None = None,
+               out: Any = None) -> str:
+    """The sentence for a controller that raised ``err`` in ``step``, or returned ``out`` with
+    a non-finite applied input, at ``tick`` (time ``t`` [s])."""
+    where = f"at tick {tick} (t = {t:.3f} s)"
+    if err is not None:
+        return f"controller {name} raised {type(err).__name__} {where}: {err}"
+    try:
+        values = {"tau_u": float(out.tau_u), "tau_r": float(out.tau_r)}
+    except (AttributeError, TypeError, ValueError):
+        return (f"controller {name} returned {type(out).__name__} {where}, not an output with "
+                f"float tau_u and tau_r")
+    bad = ", ".join(f"{k} = {v}" for k, v in values.items() if not math.isfinite(v))
+    return f"controller {name} returned a non-finite input {where}: {bad}"
+
+
+SPEC_KEYS = tuple(f.name for f in dataclasses.fields(ControllerSpec) if f.name != "sections")
+"""The keys of ``controller:`` that are not a controller's options section."""
+
+
+def pop_sections(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``data`` (a config's top level) without the options sections under ``controller:``,
+    and those sections by name."""
+    controller = data.get("controller")
+    if not isinstance(controller, Mapping):
+        return dict(data), {}
+    sections = {str(k): v for k, v in controller.items() if k not in SPEC_KEYS}
+    rest = {k: v for k, v in controller.items() if k in SPEC_KEYS}
+    return {**data, "controller": rest}, sections
+
+
+def resolve_sections(spec: ControllerSpec, raw: Mapping[str, Any]) -> ControllerSpec:
+    """``spec`` with each given options section built into its controller's ``Options``
+    (ConfigError on ``controller.<key>`` naming what was expected), and the selected
+    controller's section filled with its defaults."""
+    from hil.config import schema
+
+    selected = controller_class(spec.name)
+    built: dict[str, Any] = {}
+    for key, value in raw.items():
+        if key == selected.name:
+            cls: type[Controller] = selected
+        elif key in registered():
+            cls = controller_class(key)
+        else:
+            keys = ", ".join([*SPEC_KEYS, *sorted({selected.name, *registered()})])
+            raise ConfigError(f"controller.{key}", f"one of {keys} (a controller setting or "
+                              "the options section of a registered controller)", value)
+        built[key] = schema.build(cls.Options, value, f"controller.{key}")
+    return with_controller(dataclasses.replace(spec, sections=built), spec.name)
+
+
+def with_controller(spec: ControllerSpec, name: str) -> ControllerSpec:
+    """``spec`` running the controller ``name``, its options section filled with the defaults
+    of its ``Options`` if ``spec`` has none (ConfigError on ``controller.name``)."""
+    cls = controller_class(name)
+    if cls.name in spec.sections:
+        return dataclasses.replace(spec, name=name)
+    return dataclasses.replace(spec, name=name,
+                               sections={**spec.sections, cls.name: cls.Options()})
