@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from controller.base import OUTPUT_FIELDS, ControlOutput
+from controller.contract import Diagnostic
 from hil.tick import (
     APPLIED,
     BENCH_FIELDS,
@@ -25,11 +26,11 @@ from hil.tick import (
     VEHICLE_STATE,
     BenchRow,
     Layout,
+    SimRow,
     bench_row,
     device_latency_column,
-    pack_sim_row,
     pack_state,
-    sim_row,
+    sim_layout,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,9 +41,18 @@ def _value(name: str) -> float:
     return float(sum((i + 1) * ord(c) for i, c in enumerate(name))) + 0.25
 
 
-def _output() -> ControlOutput:
-    out = ControlOutput()
-    for name in OUTPUT_FIELDS:
+class _Diagnosed(ControlOutput):
+    __slots__ = ("d_u_hat", "chi_r")
+
+
+DIAGNOSTICS = (Diagnostic("d_u_hat", "m/s^2", "an estimate"),
+               Diagnostic("chi_r", "rad/s", "a state"))
+"""A controller's declared diagnostics, recorded after the standard fields."""
+
+
+def _output() -> _Diagnosed:
+    out = _Diagnosed()
+    for name in out.fields:
         setattr(out, name, _value(name))
     return out
 
@@ -78,12 +88,18 @@ def test_each_value_of_a_simulation_row_is_at_its_names_place() -> None:
     out = _output()
     state = tuple(_value(n) for n in VEHICLE)
     d = tuple(_value(n) for n in DISTURBANCE)
-    row = sim_row(7, 0.5, state, out, d)
-    packed = np.zeros(2 * len(SIM_ROW))
-    pack_sim_row(packed.data.cast("B"), 8 * len(SIM_ROW), 7, 0.5, state, out, d)
-    assert tuple(packed[len(SIM_ROW):]) == row and not packed[:len(SIM_ROW)].any()
-    expected = {"tick": 7.0, "t": 0.5} | {n: _value(n) for n in SIM_ROW.names[2:]}
-    assert {name: row[i] for name, i in SIM_ROW.index.items()} == expected
+    for rows, names in ((SimRow(), SIM_ROW.names), (SimRow(DIAGNOSTICS), SIM_ROW.names + (
+            "d_u_hat", "chi_r"))):
+        layout = rows.layout
+        assert layout.names == names and layout == sim_layout(
+            DIAGNOSTICS if len(names) > len(SIM_ROW) else ())
+        row = rows.row(7, 0.5, state, out, d)
+        packed = np.zeros(2 * len(layout))
+        rows.pack(packed.data.cast("B"), 8 * len(layout), 7, 0.5, state, out, d)
+        assert tuple(packed[len(layout):]) == row and not packed[:len(layout)].any()
+        expected = {"tick": 7.0, "t": 0.5} | {n: _value(n) for n in layout.names[2:]}
+        assert {name: row[i] for name, i in layout.index.items()} == expected
+    assert SimRow(DIAGNOSTICS).layout.units["chi_r"] == "rad/s"  # the unit it declares
 
 
 def test_each_value_of_a_state_record_is_at_its_names_place() -> None:
@@ -96,9 +112,11 @@ def test_each_value_of_a_state_record_is_at_its_names_place() -> None:
 
 def test_the_bench_row_takes_the_applied_forces_from_the_plant_and_its_own_fields() -> None:
     devices = ["propeller", "rudder"]
-    row = BenchRow(devices)
-    assert row.layout == bench_row(devices)
-    assert row.layout.names == SIM_ROW.names + BENCH_FIELDS + tuple(
+    row = BenchRow(devices, DIAGNOSTICS)
+    assert row.layout == bench_row(devices, DIAGNOSTICS)
+    assert row.layout.names == SIM_ROW.names + ("d_u_hat", "chi_r") + BENCH_FIELDS + tuple(
+        device_latency_column(n) for n in devices)
+    assert BenchRow(devices).layout.names == SIM_ROW.names + BENCH_FIELDS + tuple(
         device_latency_column(n) for n in devices)
     record = array("d", [100.0 + i for i in range(len(STATE))])
     out = _output()
@@ -111,6 +129,7 @@ def test_the_bench_row_takes_the_applied_forces_from_the_plant_and_its_own_field
     assert {n: got[n] for n in VEHICLE + DISTURBANCE + APPLIED} == {
         n: state[n] for n in VEHICLE + DISTURBANCE + APPLIED}  # tau_* as the plant applied
     assert got["tau_u"] != out.tau_u and got["tau_u_cmd"] == out.tau_u_cmd
+    assert (got["d_u_hat"], got["chi_r"]) == (out.d_u_hat, out.chi_r)  # the diagnostics
     assert (got["tick"], got["t"]) == (3.0, 0.03)
     assert {n: got[n] for n in BENCH_FIELDS} == bench
     assert math.isnan(got["propeller_latency_us"]) and got["rudder_latency_us"] == 812.0
