@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from hil.cli import main
+from hil.config.loader import load_config
 from hil.data.parquet_ticks import (
     DOCS,
     STATUS_KEY,
@@ -28,7 +29,7 @@ from hil.data.parquet_ticks import (
     read_parquet_ticks,
 )
 from hil.data.report import read_ticks
-from hil.sim.loop import COLUMN_UNITS, MEASURED_COLUMNS, MEASURED_UNITS, TICK_COLUMNS
+from hil.sim.loop import COLUMN_UNITS, MEASURED_COLUMNS, MEASURED_UNITS, TICK_COLUMNS, row_of
 
 COLUMNS = TICK_COLUMNS + MEASURED_COLUMNS
 UNITS = {**COLUMN_UNITS, **MEASURED_UNITS}
@@ -172,7 +173,8 @@ def test_a_run_writes_ticks_parquet_and_exports_and_reports_either(
     assert main(["run", str(PAPER), "--out", str(out), "--duration", "1", "--no-figures"]) == 0
     assert not (out / "ticks.csv").exists()
     columns, units, meta = read_parquet_ticks(out / "ticks.parquet")
-    assert list(columns) == list(TICK_COLUMNS) and units == COLUMN_UNITS
+    layout = row_of(load_config(PAPER).scenario)  # the standard columns, then the proposed's
+    assert list(columns) == list(layout.names) and units == layout.units
     assert meta["hil.config"] == (out / "config.yaml").read_text()
     metrics = json.loads((out / "metrics.json").read_text())
     assert meta[STATUS_KEY] == metrics["status"] and len(columns["t"]) == metrics["ticks"]
