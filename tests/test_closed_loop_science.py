@@ -17,6 +17,7 @@ from hil.config.scenario import (
     MetricsSpec,
     PathSpec,
     PlantSpec,
+    ProposedGains,
     Scenario,
 )
 from hil.data.rundir import RunStatus
@@ -68,7 +69,7 @@ def test_backstepping_leaves_the_steady_errors_d_over_k() -> None:
     assert final(result, "r") - final(result, "r_c") == pytest.approx(D_R / K_R, rel=1e-6)
     assert final(result, "psi_e") == pytest.approx(psi_e, rel=1e-4)
     assert final(result, "y_e") == pytest.approx(DELTA * tan(psi_e), rel=1e-3)
-    assert final(result, "d_u_hat") == 0.0 and final(result, "d_r_hat") == 0.0
+    assert "d_u_hat" not in result.columns and "d_r_hat" not in result.columns  # no ESO
 
 
 def test_sliding_mode_leaves_the_steady_errors_of_its_boundary_layer() -> None:
@@ -90,11 +91,11 @@ def saturated_metrics(name: str = "proposed", gamma: float | None = None) -> dic
     of this order at 1 m/s), 120 s at 200 Hz, MSEs over [50, 120] s; tau_r is then saturated
     for about a fifth of the run, not only at the start."""
     s = Scenario()
-    gains = s.controller.proposed
+    gains = ProposedGains()
     if gamma is not None:
         gains = dataclasses.replace(gains, gamma_u=gamma, gamma_r=gamma)
-    controller = dataclasses.replace(s.controller, name=name, rate_hz=200.0, proposed=gains,
-                                     saturate_baselines=True)
+    controller = dataclasses.replace(s.controller, name=name, rate_hz=200.0,
+                                     sections={"proposed": gains}, saturate_baselines=True)
     result = simulate(dataclasses.replace(
         s, controller=controller, duration_s=120.0, metrics=MetricsSpec(50.0, 120.0),
         limits=InputLimits(tau_r_min=-100.0, tau_r_max=100.0)))

@@ -13,10 +13,11 @@ from math import atan, atan2, cos, exp, hypot, pi, sin, sqrt
 import pytest
 
 from controller.backstepping import BacksteppingController
+from controller.contract import ControllerSetup
 from controller.filters import CommandFilter, LinearESO, SaturationCompensator
 from controller.proposed import ProposedController
 from controller.sliding_mode import SlidingModeController
-from controller.spec import ControllerSpec
+from controller.spec import BacksteppingGains, ProposedGains, SlidingModeGains
 from plant.params import InputLimits, VehicleParams
 from plant.paths import CirclePath, CircleSpec, LinePath, LineSpec
 
@@ -46,6 +47,12 @@ def circle() -> CirclePath:
                                  start_angle_rad=0.0, direction="ccw"))
 
 
+def setup(path: LinePath | CirclePath, **scenario: object) -> ControllerSetup:
+    """What a controller is built with (the contract): P believed exactly, the limits, DT,
+    the scenario's guidance settings (``u_d``, ``lookahead_m``, ``clip_inputs``)."""
+    return ControllerSetup(P, path, LIMITS, DT, **scenario)  # type: ignore[arg-type]
+
+
 def test_model_masses_are_the_ones_the_hand_values_assume() -> None:
     assert (P.m_u, P.m_v, P.m_r) == (M_U, M_V, M_R)
 
@@ -56,7 +63,7 @@ def test_kinematic_law_on_a_line_at_a_round_state() -> None:
     """Line along x, target at w0 = 1.5, vehicle at (2, 3) heading 0 at u = 1, v = 0:
     x_e = 0.5, y_e = 3 = Delta, so atan(y_e / Delta) = pi/4 and psi_d = -pi/4;
     w' = (1 * cos 0 + 10 * 0.5) / 1 = 6; r_d = -5 * pi/4 (psi_d' = 0 since y_e' = 0)."""
-    ctl = ProposedController(ControllerSpec(), P, line(), LIMITS, DT)
+    ctl = ProposedController(ProposedGains(), setup(line()))
     state = (2.0, 3.0, 0.0, 1.0, 0.0, 0.0)
     ctl.reset(0.0, state, w0=1.5)
     out = ctl.step(0.0, state)
@@ -78,7 +85,7 @@ def test_kinematic_law_on_a_circle_with_sideslip() -> None:
     (21, 0.4): x_e = 0.4 (along the tangent +y), y_e = -1 (outside a ccw circle). Heading
     pi/2 + 0.2, u = 1.2, v = 0.1, r = 0.05; every term of Eq. (5), (8) and psi_d' written out."""
     k_x, k_psi, delta = 10.0, 5.0, 3.0
-    ctl = ProposedController(ControllerSpec(), P, circle(), LIMITS, DT)
+    ctl = ProposedController(ProposedGains(), setup(circle()))
     u, v, r = 1.2, 0.1, 0.05
     state = (21.0, 0.4, pi / 2 + 0.2, u, v, r)
     ctl.reset(0.0, state, w0=0.0)
@@ -102,7 +109,7 @@ def test_kinematic_law_on_a_circle_with_sideslip() -> None:
 def test_kinematic_law_feeds_the_beta_filter_rate_into_psi_d_dot() -> None:
     """psi_d' = psi_F' - beta_c' - ...: with the sideslip stepped between two ticks, r_d moves
     by exactly -beta_c' (line, y_e = 0, so the other terms are the same)."""
-    ctl = ProposedController(ControllerSpec(), P, line(), LIMITS, DT)
+    ctl = ProposedController(ProposedGains(), setup(line()))
     ctl.reset(0.0, (0.0, 0.0, 0.0, 1.0, 0.0, 0.0), w0=0.0)
     ctl.step(0.0, (0.0, 0.0, 0.0, 1.0, 0.0, 0.0))
     ctl.kinematics.w = 0.0  # same target point, so only beta changes
@@ -123,7 +130,7 @@ def proposed_at(state: tuple[float, ...], d_u: float, d_r: float, chi_u: float,
                 chi_r: float) -> ProposedController:
     """A proposed controller reset on ``state`` on the line, with its observers' and
     compensators' states set (the first step after reset advances neither)."""
-    ctl = ProposedController(ControllerSpec(), P, line(), LIMITS, DT)
+    ctl = ProposedController(ProposedGains(), setup(line()))
     ctl.reset(0.0, state, w0=0.0)
     ctl.eso_u.d_hat, ctl.eso_r.d_hat = d_u, d_r
     ctl.chi_u.chi, ctl.chi_r.chi = chi_u, chi_r
@@ -217,8 +224,7 @@ def test_backstepping_law_and_its_unsaturated_plant_input() -> None:
     u, v, r = 0.2, 0.05, -0.1
     state = (0.0, 3.0, 0.0, u, v, r)
     for saturate in (False, True):
-        spec = ControllerSpec(name="backstepping", saturate_baselines=saturate)
-        ctl = BacksteppingController(spec, P, line(), LIMITS, DT)
+        ctl = BacksteppingController(BacksteppingGains(), setup(line(), clip_inputs=saturate))
         assert ctl.dt == DT
         out = ctl.step(0.0, state)
         tau_u = M_U * (-20.0 * (u - 1.0) - f_u(u, v, r))
@@ -237,8 +243,7 @@ def test_sliding_mode_law_inside_and_outside_the_boundary_layer(u: float,
                                                                 r_offset: float) -> None:
     """tau_u = m_u (-f_u - k_u s_u - eta_u sat(s_u / phi_u)) with s_u = u - u_d, the same for
     r with s_r = r - r_c; sat is linear inside |s| < phi = 0.05 and +-1 outside."""
-    spec = ControllerSpec(name="sliding_mode")
-    ctl = SlidingModeController(spec, P, line(), LIMITS, DT)
+    ctl = SlidingModeController(SlidingModeGains(), setup(line()))
     assert ctl.dt == DT
     state0 = (0.0, 0.0, 0.0, u, 0.0, 0.0)
     ctl.reset(0.0, state0)
@@ -325,9 +330,8 @@ def test_compensator_step_response_is_the_first_order_closed_form(k: float,
 
 def test_proposed_gains_reach_the_laws() -> None:
     """Changed gains in the spec change the hand formula's values accordingly."""
-    g = dataclasses.replace(ControllerSpec().proposed, k_u=7.0, k_r=11.0, k_x=2.0, k_psi=3.0)
-    spec = ControllerSpec(proposed=g, u_d=1.5, lookahead_m=2.0)
-    ctl = ProposedController(spec, P, line(), LIMITS, DT)
+    g = dataclasses.replace(ProposedGains(), k_u=7.0, k_r=11.0, k_x=2.0, k_psi=3.0)
+    ctl = ProposedController(g, setup(line(), u_d=1.5, lookahead_m=2.0))
     u, r = 1.2, 0.05
     state = (2.0, 2.0, 0.0, u, 0.0, r)
     ctl.reset(0.0, state, w0=1.5)
