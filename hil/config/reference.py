@@ -16,6 +16,8 @@ from drivers.registry import (
 from hil.bench.settings import BenchSettings
 from hil.config import schema
 from hil.config.scenario import Scenario
+from hil.controllers import GROUP as CONTROLLERS_GROUP
+from hil.controllers import controller_class
 from plant.actuators import ActuatorSpec
 
 HEADER = """# Configuration reference
@@ -68,7 +70,17 @@ def reference_markdown() -> str:
     undeclared: list[str] = []
     lines += _section("The scenario (top-level keys)",
                       "Plant, path, controller, limits, duration and metrics window; the "
-                      "paper's Section 5 by default.", schema.reference(Scenario))
+                      "paper's Section 5 by default. `plant.vehicle` may also be a vehicle "
+                      "set's name (`paper`, `remus100`) or file (`hil/vehicles/`).",
+                      [row for row in schema.reference(Scenario)
+                       if row[0] != "controller.sections"])
+    for name in _own(CONTROLLERS_GROUP):  # controller.sections is spelt controller.<name>
+        cls = controller_class(name)
+        lines += _section(f"`controller.{name}` ({cls.__name__})",
+                          f"The options the `{name}` controller declares (its `Options`); a "
+                          "plug-in's section is `controller.<its name>` "
+                          "([controllers.md](controllers.md)).",
+                          schema.reference(cls.Options, f"controller.{name}"))
     lines += _section("`bench:`", "Rates, supervision and real-time settings of a run with "
                       "devices.", schema.reference(
                           BenchSettings, "bench", {"control_rate_hz": "controller.rate_hz"}))
