@@ -240,6 +240,8 @@ def test_a_frozen_plc_is_a_lost_heartbeat_within_its_timeout(propeller: S7Drive,
         1.5, until=lambda k: isinstance(k.outcomes[-1][1], HeartbeatLostError))
     t_lost, err = ticks.first(HeartbeatLostError)
     timeout = propeller.heartbeat_timeout_s
-    assert t_lost >= timeout - 0.05   # not before the timeout (the freeze starts at tick 5)
-    assert ticks.first_tick(HeartbeatLostError, since_s=timeout) <= 4   # and soon after
+    # not before the timeout (the freeze starts at tick 5, a tick's jitter of margin) ...
+    assert t_lost >= timeout - 0.05
+    # ... and soon after it, counted from the same instant (the run ends at the first loss)
+    assert ticks.first_tick(HeartbeatLostError, since_s=timeout - 0.05) <= 4
     assert "heartbeat" in str(err)

@@ -116,7 +116,7 @@ def test_torque_off_frees_the_shaft_and_a_goal_write_does_not_move_it(sdk: Sdk) 
     assert ph.write1ByteTxRx(port, 3, ADDR_TORQUE_ENABLE, 1) == (scs.COMM_SUCCESS, 0)
     deadline = time.monotonic() + 5.0
     position = _present(ph, port)
-    while (position is None or abs(start + 600 - position) > 1) and time.monotonic() < deadline:
+    while position != start + 600 and time.monotonic() < deadline:  # settles on the goal
         position = _present(ph, port)
     assert position == start + 600
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
+from drivers.feetech.driver import SmsOptions
 from drivers.feetech.emulator import SmsServoEmulator
 from drivers.s7.emulator import V90Emulator
 from hil.bench.probe import format_value, probe_devices
@@ -40,7 +41,10 @@ def emulators() -> Iterator[tuple[V90Emulator, SmsServoEmulator]]:
 
 
 def specs(propeller: str, rudder: str) -> dict[str, DeviceSpec]:
-    return {"propeller": DeviceSpec("propeller", propeller), "rudder": DeviceSpec("rudder", rudder)}
+    # the emulators share this process's GIL: a generous reply margin, so a busy moment of the
+    # test process is not taken for a servo that does not answer
+    return {"propeller": DeviceSpec("propeller", propeller),
+            "rudder": DeviceSpec("rudder", rudder, SmsOptions(timeout_margin_s=0.1))}
 
 
 def write_config(tmp_path: Path, propeller: str, rudder: str) -> Path:
