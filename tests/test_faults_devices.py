@@ -242,6 +242,7 @@ def test_a_frozen_plc_is_a_lost_heartbeat_within_its_timeout(propeller: S7Drive,
     timeout = propeller.heartbeat_timeout_s
     # not before the timeout (the freeze starts at tick 5, a tick's jitter of margin) ...
     assert t_lost >= timeout - 0.05
-    # ... and soon after it, counted from the same instant (the run ends at the first loss)
-    assert ticks.first_tick(HeartbeatLostError, since_s=timeout - 0.05) <= 4
+    # ... and soon after it: within 4 ticks of the timeout (a loss within the margin before
+    # it is the first tick; the run ends at the first loss, so no tick comes after it)
+    assert ticks.first_tick(HeartbeatLostError, since_s=min(timeout, t_lost)) <= 4
     assert "heartbeat" in str(err)

@@ -388,22 +388,6 @@ class ModbusDrive(Telegram1Control, ModbusDevice, Drive):
                 pass
         super()._close()
 
-    def _clamp(self, setpoints: Mapping[str, float]) -> Mapping[str, float]:
-        for name in setpoints:
-            if name != "speed_rad_s":
-                raise ConfigError(f"devices.{self.name}.setpoints", "only speed_rad_s", name)
-        value = float(setpoints.get("speed_rad_s", self._setpoint))
-        if not math.isfinite(value):
-            value = 0.0
-        limit = self.max_speed_rad_s
-        value = min(max(value, -limit), limit)
-        now = time.monotonic()
-        if self.max_accel_rad_s2 is not None:
-            step = self.max_accel_rad_s2 * (now - self._setpoint_t)
-            value = min(max(value, self._setpoint - step), self._setpoint + step)
-        self._setpoint, self._setpoint_t = value, now
-        return {"speed_rad_s": value}
-
     def _exchange(self, setpoints: Mapping[str, float], timeout: float | None
                   ) -> dict[str, float]:
         deadline = self._deadline(timeout)
