@@ -17,6 +17,7 @@ Signal names carry their unit as a suffix: ``speed_rad_s``, ``angle_rad``, ``tor
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from abc import ABC, abstractmethod
 from array import array
@@ -24,7 +25,13 @@ from collections.abc import Mapping
 from types import TracebackType
 from typing import Any, ClassVar, Protocol, Self
 
-from drivers.errors import DeviceConnectionError, DeviceError, DeviceTimeoutError, ProtocolError
+from drivers.errors import (
+    ConfigError,
+    DeviceConnectionError,
+    DeviceError,
+    DeviceTimeoutError,
+    ProtocolError,
+)
 
 LATENCY_WINDOW = 8192
 """How many recent exchange latencies a device keeps for its percentiles."""
@@ -89,6 +96,28 @@ class DeviceStats:
             "latency_p50_us": pct(0.50),
             "latency_p99_us": pct(0.99),
         }
+
+
+def limit_setpoint(device: str, signal: str, setpoints: Mapping[str, float], previous: float,
+                   previous_t: float, limit: float, max_rate: float | None
+                   ) -> tuple[float, float]:
+    """The one setpoint a single-signal actuator may be sent, and when [s, monotonic]: only
+    ``signal`` is accepted (ConfigError on ``devices.DEVICE.setpoints`` otherwise), a missing
+    one keeps ``previous``, a non-finite one becomes 0 (the safe value), then it is clamped to
+    +-``limit`` and its change since ``previous_t`` to ``max_rate`` [per s] times the elapsed
+    time (None: no rate limit). Units are the signal's (rad/s, rad)."""
+    for name in setpoints:
+        if name != signal:
+            raise ConfigError(f"devices.{device}.setpoints", f"only {signal}", name)
+    value = float(setpoints.get(signal, previous))
+    if not math.isfinite(value):
+        value = 0.0
+    value = min(max(value, -limit), limit)
+    now = time.monotonic()
+    if max_rate is not None:
+        step = max_rate * (now - previous_t)
+        value = min(max(value, previous - step), previous + step)
+    return value, now
 
 
 class Device(ABC):

@@ -6,12 +6,12 @@ one exchange with that STW1 and its held setpoint, returning the feedback with
 
 from __future__ import annotations
 
-import math
 import time
 from abc import abstractmethod
 from collections.abc import Callable, Mapping
 
-from drivers.errors import ConfigError, DeviceFaultError, DeviceTimeoutError
+from drivers.base import limit_setpoint
+from drivers.errors import DeviceFaultError, DeviceTimeoutError
 from drivers.s7 import profidrive as pd
 
 POLL_S = 0.002
@@ -29,21 +29,11 @@ class Telegram1Control:
     _setpoint_t: float
 
     def _clamp(self, setpoints: Mapping[str, float]) -> Mapping[str, float]:
-        """The speed setpoint [rad/s] the drive may be sent: only ``speed_rad_s`` is accepted,
-        a non-finite value becomes 0, then it is clamped to +-``max_speed_rad_s`` and its change
-        since the last setpoint to ``max_accel_rad_s2`` times the time elapsed (when set)."""
-        for name in setpoints:
-            if name != "speed_rad_s":
-                raise ConfigError(f"devices.{self.name}.setpoints", "only speed_rad_s", name)
-        value = float(setpoints.get("speed_rad_s", self._setpoint))
-        if not math.isfinite(value):
-            value = 0.0
-        limit = self.max_speed_rad_s
-        value = min(max(value, -limit), limit)
-        now = time.monotonic()
-        if self.max_accel_rad_s2 is not None:
-            step = self.max_accel_rad_s2 * (now - self._setpoint_t)
-            value = min(max(value, self._setpoint - step), self._setpoint + step)
+        """The speed setpoint [rad/s] the drive may be sent (:func:`drivers.base.limit_setpoint`
+        with +-``max_speed_rad_s`` and ``max_accel_rad_s2``)."""
+        value, now = limit_setpoint(self.name, "speed_rad_s", setpoints, self._setpoint,
+                                    self._setpoint_t, self.max_speed_rad_s,
+                                    self.max_accel_rad_s2)
         self._setpoint, self._setpoint_t = value, now
         return {"speed_rad_s": value}
 

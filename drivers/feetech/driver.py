@@ -29,6 +29,7 @@ from urllib.parse import parse_qsl
 
 import serial
 
+from drivers.base import limit_setpoint
 from drivers.contracts import Servo
 from drivers.errors import (
     ConfigError,
@@ -308,19 +309,9 @@ class SmsServo(Servo):
             port.close()
 
     def _clamp(self, setpoints: Mapping[str, float]) -> Mapping[str, float]:
-        for key in setpoints:
-            if key != "angle_rad":
-                raise ConfigError(f"devices.{self.name}.setpoints", "only angle_rad", key)
         cfg = self.config
-        angle = float(setpoints.get("angle_rad", self._last_angle))
-        if not math.isfinite(angle):
-            angle = 0.0
-        limit = cfg.angle_limit_rad
-        angle = -limit if angle < -limit else limit if angle > limit else angle
-        now = time.monotonic()
-        step = cfg.rate_limit_rad_s * (now - self._last_t)
-        low, high = self._last_angle - step, self._last_angle + step
-        angle = low if angle < low else high if angle > high else angle
+        angle, now = limit_setpoint(self.name, "angle_rad", setpoints, self._last_angle,
+                                    self._last_t, cfg.angle_limit_rad, cfg.rate_limit_rad_s)
         self._last_angle, self._last_t = angle, now
         return {"angle_rad": angle}
 

@@ -37,7 +37,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 from urllib.parse import parse_qsl, urlsplit
 
-from drivers.base import Device
+from drivers.base import Device, limit_setpoint
 from drivers.contracts import Drive, Servo
 from drivers.drive_control import Telegram1Control
 from drivers.errors import (
@@ -535,17 +535,8 @@ class ModbusServo(ModbusDevice, Servo):
             self._write_field("torque_switch", 1.0, bound, patient=True)
 
     def _clamp(self, setpoints: Mapping[str, float]) -> Mapping[str, float]:
-        for key in setpoints:
-            if key != "angle_rad":
-                raise ConfigError(f"devices.{self.name}.setpoints", "only angle_rad", key)
-        angle = float(setpoints.get("angle_rad", self._last_angle))
-        if not math.isfinite(angle):
-            angle = 0.0
-        limit = self.angle_limit_rad
-        angle = min(max(angle, -limit), limit)
-        now = time.monotonic()
-        step = self.rate_limit_rad_s * (now - self._last_t)
-        angle = min(max(angle, self._last_angle - step), self._last_angle + step)
+        angle, now = limit_setpoint(self.name, "angle_rad", setpoints, self._last_angle,
+                                    self._last_t, self.angle_limit_rad, self.rate_limit_rad_s)
         self._last_angle, self._last_t = angle, now
         return {"angle_rad": angle}
 
