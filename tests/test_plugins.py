@@ -256,6 +256,24 @@ def test_a_controller_failing_on_the_bench_stops_it_safely(
     assert len(read_ticks(ticks_path(out))["tick"]) == 100  # nothing after the failing tick
 
 
+@pytest.mark.timeout(120)
+def test_an_output_without_its_declared_fields_stops_the_bench_safely(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The bench reads the output's recorded fields once, when it writes the row: a missing
+    one stops the run at that tick, faulted, with both actuators safe and no row for it."""
+    out = tmp_path / "bench"
+    name = "plugin_fakes:UndeclaredOutput"
+    code, err = run_cli(capsys, "run", str(BENCH), "--set", f"controller.name={name}",
+                        "--duration", "3", "--no-live", "--no-figures", "--out", str(out),
+                        "--set", "bench.realtime.controller_fifo_priority=0")
+    assert code == 4, err
+    assert (f"faulted: controller {name} raised AttributeError at tick 0 (t = 0.000 s): "
+            "'ProposedOutput' object has no attribute 'i_psi'") in err, err
+    assert "propeller safe" in err and "rudder safe" in err, err
+    assert read_json(out / "metrics.json")["status"] == "faulted"
+    assert len(read_ticks(ticks_path(out))["tick"]) == 0
+
+
 # -- the Python API ------------------------------------------------------------------------
 
 

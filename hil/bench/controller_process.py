@@ -58,7 +58,7 @@ from hil.realtime.clock import (
     fifo_for_process,
 )
 from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
-from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, BenchRow, output_head
+from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, BenchRow
 
 if TYPE_CHECKING:
     from controller.base import ControlOutput
@@ -350,8 +350,7 @@ class ControlLoop:
                     break
                 speed_sp, angle_sp = allocate(out.tau_u, out.tau_r, st[i_surge])
                 settle(*exchange(tick, speed_sp, angle_sp))
-                record(tick, t, out, speed_sp, angle_sp, lateness)
-                if check_stops(tick, t):
+                if not record(tick, t, out, speed_sp, angle_sp, lateness) or check_stops(tick, t):
                     break
                 lateness = wait()
                 if check_overruns():
@@ -446,12 +445,12 @@ class ControlLoop:
 
     def control(self, tick: int, t: float, state: State) -> ControlOutput | None:
         """The controller's output for this tick, or None after stopping the run faulted
-        when it raised, returned a non-finite input or an output without the fields the
-        contract names (one sentence: :func:`hil.controllers.step_fault`)."""
+        when it raised or returned a non-finite input (one sentence:
+        :func:`hil.controllers.step_fault`). The output's other fields are read once, when the
+        row is written (:meth:`record`)."""
         try:
             out = self.controller.step(t, state)
             tau_u, tau_r = out.tau_u, out.tau_r
-            output_head(out), self.row.tail(out)  # the output has what the contract says
         except Exception as err:  # noqa: BLE001 - the controller's own failure
             self.stop(FAULTED, self.step_fault(self.controller_name, tick, t, err), 4)
             return None
@@ -498,11 +497,16 @@ class ControlLoop:
         self.feedback.write(fb)
 
     def record(self, tick: int, t: float, out: ControlOutput, speed_sp: float, angle_sp: float,
-               lateness_s: float) -> None:
+               lateness_s: float) -> bool:
         """Push the tick's row into the ring for the recorder (a full ring drops it: one
-        event), beat the heartbeat, and send the devices' counters once a second."""
-        row = self.row.write(tick, t, self.st, out, speed_sp, self.speed, angle_sp,
-                             self.angle, lateness_s * 1e6)
+        event), beat the heartbeat, and send the devices' counters once a second. False after
+        stopping the run faulted when the output lacks a field the contract names."""
+        try:
+            row = self.row.write(tick, t, self.st, out, speed_sp, self.speed, angle_sp,
+                                 self.angle, lateness_s * 1e6)
+        except AttributeError as err:  # the controller's output breaks its contract
+            self.stop(FAULTED, self.step_fault(self.controller_name, tick, t, err), 4)
+            return False
         if not self.ring.push(row) and self.ring.dropped == 1:
             self.outbox.event("rows_dropped", message="the recorder fell behind; rows dropped")
         u = self.u
@@ -510,6 +514,7 @@ class ControlLoop:
         u[self.i_tick] = tick
         if tick % self.stats_every == 0:
             self.outbox.send(("stats", tick, {n: _counters(d) for n, d in self.devices.items()}))
+        return True
 
     def check_stops(self, tick: int, t: float) -> bool:
         """Apply the faults due this tick, then whether the run ends here: the supervisor's
