@@ -28,8 +28,14 @@ from typing import Any
 
 import numpy as np
 
-from hil.data.record import read_events
-from hil.realtime.witness import PauseWitness, classify_overruns, overrun_intervals
+from hil.data.rundir import read_events, read_ticks, ticks_path
+from hil.realtime.clock import cpu_index
+from hil.realtime.witness import (
+    PauseWitness,
+    classify_overruns,
+    cpus_other_than,
+    overrun_intervals,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "bench_configs" / "v90_sm150.yaml"
@@ -70,13 +76,14 @@ def bench_run(rate_hz: float, seconds: float, out: Path) -> dict[str, Any]:
         sets += ["--set", "devices.rudder.emulator.baud=1000000"]
     command = [HIL, "run", str(CONFIG), "--duration", f"{seconds:g}", "--no-live",
                "--no-figures", "--out", str(out), *sets]
-    with PauseWitness(fifo_priority=79) as witness:   # just below the controller's 80
+    # just below the controller's FIFO 80, and off its CPU (the config's default, the last)
+    with PauseWitness(fifo_priority=79, cpus=cpus_other_than(cpu_index(-1))) as witness:
         done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
     metrics: dict[str, Any] = json.loads((out / "metrics.json").read_text())
     metrics["exit_code"] = done.returncode
     metrics["stderr"] = done.stderr.strip()
     started = next(e for e in read_events(out / "events.jsonl") if e["kind"] == "started")
-    times = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)["t"]
+    times = read_ticks(ticks_path(out))["t"]
     split = classify_overruns(overrun_intervals(list(np.atleast_1d(times)),
                                                 started["t0_monotonic"], 1.0 / rate_hz),
                               witness.pauses)

@@ -9,7 +9,12 @@ import time
 
 import pytest
 
-from hil.realtime.witness import PauseWitness, classify_overruns, overrun_intervals
+from hil.realtime.witness import (
+    PauseWitness,
+    classify_overruns,
+    cpus_other_than,
+    overrun_intervals,
+)
 
 
 @pytest.mark.timeout(30)
@@ -41,3 +46,21 @@ def test_overruns_are_the_hosts_only_where_a_pause_overlaps_them() -> None:
     assert classify_overruns(intervals, [(100.0905, 0.01)], margin_s=0.001).host == (
         (100.06, 100.09),)   # within the margin after the end
     assert classify_overruns(intervals, [(100.095, 0.01)], margin_s=0.001).host == ()
+
+
+@pytest.mark.timeout(30)
+def test_the_witness_keeps_off_the_cpu_it_is_told_to_avoid() -> None:
+    mine = sorted(os.sched_getaffinity(0))
+    if len(mine) < 2:
+        pytest.skip("needs two CPUs to keep one free")
+    avoided = mine[-1]
+    cpus = cpus_other_than(avoided)
+    assert cpus == frozenset(mine[:-1])
+    assert cpus_other_than(None) is None
+    with PauseWitness(cpus=cpus) as witness:
+        assert witness.pid is not None
+        deadline = time.monotonic() + 10.0
+        # the child pins itself first thing; wait (bounded) until it has
+        while os.sched_getaffinity(witness.pid) != cpus and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert os.sched_getaffinity(witness.pid) == cpus

@@ -4,7 +4,11 @@ paused, or every CPU was busy). Overruns of the run that fall in such a stretch 
 not the bench's: :func:`classify_overruns` tells them apart.
 
 Timestamps are ``time.monotonic()`` (CLOCK_MONOTONIC), comparable across processes. The
-witness sleeps between wakes (it costs a few percent of one core, not a spinning core).
+witness sleeps between wakes (it costs a few percent of one core, not a spinning core). Keep it
+off the controller's CPU (``cpus=cpus_other_than(controller_cpu)``): a wake every millisecond on
+the CPU the controller spins on delays the controller's own wakes. A VM pause stops every vCPU,
+so the witness sees it from any CPU; what it cannot see from another CPU is the host taking the
+controller's vCPU alone.
 
     with PauseWitness() as witness:
         run_the_bench()
@@ -17,7 +21,7 @@ import contextlib
 import multiprocessing as mp
 import os
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from types import TracebackType
@@ -26,9 +30,21 @@ MAX_PAUSES = 100_000
 """The witness keeps at most this many pauses (the first ones)."""
 
 
-def _watch(period_s: float, threshold_s: float, fifo_priority: int | None, stop: Connection,
-           report: Connection) -> None:
+def cpus_other_than(cpu: int | None) -> frozenset[int] | None:
+    """The CPUs this process may run on except ``cpu`` (None when that leaves none, or when
+    ``cpu`` is None: no pinning)."""
+    if cpu is None:
+        return None
+    others = frozenset(os.sched_getaffinity(0)) - {cpu}
+    return others or None
+
+
+def _watch(period_s: float, threshold_s: float, fifo_priority: int | None,
+           cpus: Collection[int] | None, stop: Connection, report: Connection) -> None:
     """The witness's loop: sleep ``period_s``, record a wake later than ``threshold_s``."""
+    if cpus:
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, cpus)
     if fifo_priority:   # so that other processes' CPU use does not count as a pause; when
         # not permitted, the witness also reports CPU starvation as pauses
         with contextlib.suppress(OSError, AttributeError):
@@ -49,13 +65,16 @@ class PauseWitness:
     """Records host pauses longer than ``threshold_s`` [s] beyond its ``period_s`` [s] sleep,
     from :meth:`start` to :meth:`stop`, in a child process. With ``fifo_priority`` (SCHED_FIFO,
     when permitted; give it one below the run's) busy CPUs do not stop it: what it then sees
-    is the host itself pausing (or work of a higher real-time priority)."""
+    is the host itself pausing (or work of a higher real-time priority). ``cpus``: the CPUs
+    it runs on (None: any; see :func:`cpus_other_than`)."""
 
     def __init__(self, period_s: float = 0.001, threshold_s: float = 0.002,
-                 fifo_priority: int | None = None) -> None:
+                 fifo_priority: int | None = None,
+                 cpus: Collection[int] | None = None) -> None:
         self.period_s = period_s
         self.threshold_s = threshold_s
         self.fifo_priority = fifo_priority
+        self.cpus = frozenset(cpus) if cpus else None
         self.pauses: list[tuple[float, float]] = []
         self._process: mp.process.BaseProcess | None = None
         self._stop: Connection | None = None
@@ -72,7 +91,7 @@ class PauseWitness:
         self._report, report_tx = ctx.Pipe(duplex=False)
         self._process = ctx.Process(target=_watch, name="hil-pause-witness", daemon=True,
                                     args=(self.period_s, self.threshold_s, self.fifo_priority,
-                                          stop_rx, report_tx))
+                                          self.cpus, stop_rx, report_tx))
         self._process.start()
         stop_rx.close()
         report_tx.close()
