@@ -13,7 +13,6 @@ from math import atan2, cos, hypot, sin
 from typing import NamedTuple, Protocol
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 
 class PathPoint(NamedTuple):
@@ -165,6 +164,10 @@ class WaypointsPath:
     continuation along the end tangents outside [0, total chord]."""
 
     def __init__(self, spec: WaypointsSpec) -> None:
+        # imported here: scipy.interpolate takes ~0.5 s to import, which every bench process
+        # and every `hil` command would otherwise pay for paths that need no spline
+        from scipy.interpolate import CubicSpline
+
         pts = np.asarray(spec.points, dtype=float)
         if pts.ndim != 2 or pts.shape[0] < 3 or pts.shape[1] != 2:
             raise ValueError("waypoints need at least 3 (x, y) points")

@@ -19,7 +19,13 @@ import yaml
 
 from drivers.emulation import EmulatorProcess
 from hil.data.rundir import read_events, read_json
-from hil.realtime.witness import PauseWitness, classify_overruns, overrun_intervals
+from hil.realtime.clock import cpu_index
+from hil.realtime.witness import (
+    PauseWitness,
+    classify_overruns,
+    cpus_other_than,
+    overrun_intervals,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -113,8 +119,9 @@ def _plain_urls(emulators: dict[str, EmulatorProcess]) -> list[str]:
 
 @pytest.fixture(scope="module")
 def run30(tmp_path_factory: pytest.TempPathFactory) -> Run:
-    # host pauses during the run, to excuse overruns (FIFO just below the controller's 80)
-    with PauseWitness(fifo_priority=79) as witness:
+    # host pauses during the run, to excuse overruns (FIFO just below the controller's 80, off
+    # the controller's CPU, the last by default)
+    with PauseWitness(fifo_priority=79, cpus=cpus_other_than(cpu_index(-1))) as witness:
         run = _hil_run(tmp_path_factory.mktemp("bench") / "run30", "--duration", "30",
                        timeout=120)
     run.pauses = witness.pauses
@@ -280,6 +287,10 @@ def _start_and_wait(out: Path, *extra: str, rows: int = 100) -> tuple[subprocess
         if ticks.exists() and ticks.read_text().count("\n") > rows:
             break
         time.sleep(0.05)  # polling the run's progress, with a deadline
+    if process.poll() is not None:
+        out_text, err_text = process.communicate()
+        pytest.fail(f"hil run ended (exit {process.returncode}) before {rows} ticks: "
+                    f"{err_text or out_text}")
     return process, run
 
 

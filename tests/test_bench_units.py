@@ -87,7 +87,8 @@ def test_the_safe_sequence_reaches_every_device_it_can_and_reports_the_others() 
     failed: set[str] = set()
     outcome = make_safe({"propeller": propeller, "rudder": rudder}, failed, 2.0, sink)
     assert outcome["propeller"]["delivered"] and outcome["propeller"]["settled"]
-    assert abs(outcome["propeller"]["reading"]["speed_rad_s"]) <= 1.0
+    # settled at the drive's standstill threshold, 20 rpm = 2.1 rad/s (a SINAMICS p1226)
+    assert abs(outcome["propeller"]["reading"]["speed_rad_s"]) <= 2.1
     assert outcome["rudder"]["delivered"] is False and "link is down" in outcome["rudder"]["error"]
     assert failed == {"rudder"}
     kinds = [kind for kind, _ in events]

@@ -93,6 +93,7 @@ def test_a_non_finite_plant_state_stops_the_run_safely(
     audit = audit_run(run)
     _complete(audit)
     assert audit.status == "faulted"
+    assert len(audit.faults) == 1, (audit, err)
     [fault] = audit.faults
     assert fault.by is not None and fault.by.startswith("stop")
     assert fault.after_s is not None and fault.after_s <= 0.1  # the plant's next step
@@ -108,6 +109,7 @@ def test_a_killed_servo_emulator_is_a_device_error_and_the_propeller_is_made_saf
     _complete(audit)
     assert code == 3, err
     assert "rudder" in err and "propeller safe" in err
+    assert len(audit.faults) == 1, (audit, err)
     [fault] = audit.faults
     assert fault.by is not None and fault.after_s is not None and fault.after_s <= 0.35
 
@@ -128,6 +130,7 @@ def test_every_fault_kind_meets_its_documented_reaction(
     _complete(audit)
     assert code == expected.exit_code, err
     assert audit.status == ("completed" if expected.exit_code == 0 else "faulted")
+    assert len(audit.faults) == 1, (audit, err)
     [fault] = audit.faults
     if expected.detect_s is not None:
         assert fault.after_s is not None and fault.after_s <= expected.detect_s, fault

@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from drivers.feetech.driver import ServoFaultError, SmsServo
+from drivers.feetech.driver import OPEN_PING_S, ServoFaultError, SmsServo
 from drivers.feetech.emulator import SmsServoEmulator
 from drivers.feetech.memory import RAD_PER_COUNT
 from drivers.feetech.protocol import ChecksumError, ServoError
@@ -192,8 +192,23 @@ def test_wrong_id_is_a_bounded_timeout_that_names_id_and_baud() -> None:
         t0 = time.monotonic()
         with pytest.raises(DeviceTimeoutError, match="id 2 at 115200 baud"):
             device.open()
-        assert time.monotonic() - t0 < 0.5
+        # it kept pinging for OPEN_PING_S, then gave up
+        assert OPEN_PING_S <= time.monotonic() - t0 < OPEN_PING_S + 0.5
         assert not device.is_open
+    finally:
+        emu.close()
+
+
+def test_open_rides_through_first_pings_that_go_unanswered() -> None:
+    emu = SmsServoEmulator.from_options("rudder", {})
+    url = emu.start()
+    try:
+        emu.inject("drop_replies", 5)   # a servo still booting, or a host too busy to answer
+        device = SmsServo.from_url(url, "rudder", {})
+        with device:
+            assert device.is_open and device.stats.retries >= 1
+            assert device.exchange({"angle_rad": 0.0})["angle_rad"] == pytest.approx(
+                0.0, abs=RAD_PER_COUNT)
     finally:
         emu.close()
 

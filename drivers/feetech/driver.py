@@ -64,6 +64,8 @@ QUERY_KEYS = ("baud", "id")
 MAX_RETURN_DELAY_S = 254 * RETURN_DELAY_UNIT_S
 BITS_PER_BYTE = 10
 """8N1: start bit, 8 data bits, stop bit."""
+OPEN_PING_S = 0.5
+"""How long ``open()`` keeps pinging a servo that does not answer [s]."""
 
 _REG = REGISTERS
 _GOAL = _REG["goal_position"].address
@@ -268,6 +270,23 @@ class SmsServo(Servo):
 
     # -- Device hooks -----------------------------------------------------------------------
 
+    def _first_ping(self) -> None:
+        """PING the servo until it answers, for up to :data:`OPEN_PING_S`: a servo just
+        powered up, or a busy host, can miss the first one; a wrong id, baud rate or wiring
+        misses them all."""
+        cfg = self.config
+        deadline = time.monotonic() + OPEN_PING_S
+        while True:
+            try:
+                self._transact(sms.ping(cfg.servo_id), 0, None, check_bits=False)
+                return
+            except DeviceTimeoutError:
+                if time.monotonic() >= deadline:
+                    raise DeviceTimeoutError(
+                        f"{self.name} ({self.url}): no servo answers with id {cfg.servo_id} "
+                        f"at {cfg.baud} baud: check the id, the baud rate and the "
+                        "wiring") from None
+
     def _open(self) -> None:
         cfg = self.config
         # exclusive: refuse a port another program holds (flock), as a serial bus has one master
@@ -278,12 +297,7 @@ class SmsServo(Servo):
         self._fd = port.fileno() if type(port) is serial.Serial else None
         self._timeout_set = 0.01
         port.reset_input_buffer()
-        try:
-            self._transact(sms.ping(cfg.servo_id), 0, None, check_bits=False)
-        except DeviceTimeoutError:
-            raise DeviceTimeoutError(
-                f"{self.name} ({self.url}): no servo answers with id {cfg.servo_id} at "
-                f"{cfg.baud} baud: check the id, the baud rate and the wiring") from None
+        self._first_ping()
         ident = self._transact(sms.read(cfg.servo_id, _IDENTITY_START, _IDENTITY_SIZE),
                                _IDENTITY_SIZE, None, check_bits=False).params
         self.identity = self._identity_of(ident)

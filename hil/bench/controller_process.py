@@ -23,6 +23,7 @@ import os
 import time
 import traceback
 from array import array
+from concurrent.futures import ThreadPoolExecutor
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING, Any
 
@@ -165,17 +166,41 @@ class ControlLoop:
     # -- start-up -------------------------------------------------------------------------
 
     def open_devices(self) -> None:
-        """Open every configured device; a failure closes those already open and raises."""
+        """Open every configured device, all at once (each open waits on its own link, or on
+        its emulator's start-up: one after the other, the waits added up); then check each in
+        the config's order. A failure raises the first device's error in that order, after
+        every open has ended; what did open is in ``self.devices``, which the caller closes."""
         from drivers.registry import open_device
 
-        for name, spec in self.job.config.devices.items():
+        specs = self.job.config.devices
+
+        def open_one(name: str) -> Device:
+            spec = specs[name]
             device = open_device(spec.url, name, spec.options, spec.emulator)
-            self.devices[name] = device
-            device.open()
+            try:
+                device.open()
+            except BaseException:
+                device.close()   # frees what the failed open started (an emulator process)
+                raise
+            return device
+
+        with ThreadPoolExecutor(max_workers=max(1, len(specs)),
+                                thread_name_prefix="hil-open") as pool:
+            futures = {name: pool.submit(open_one, name) for name in specs}
+        errors: list[BaseException] = []
+        for name, future in futures.items():
+            error = future.exception()
+            if error is None:
+                self.devices[name] = future.result()
+            else:
+                errors.append(error)
+        if errors:
+            raise errors[0]
+        for name, device in self.devices.items():
             wanted = DEVICE_SIGNALS.get(name)
             if wanted is not None and wanted not in device.setpoint_signals:
-                raise DeviceError(f"{name} ({spec.url}) takes {list(device.setpoint_signals)}, "
-                                  f"not the bench's '{wanted}'")
+                raise DeviceError(f"{name} ({specs[name].url}) takes "
+                                  f"{list(device.setpoint_signals)}, not the bench's '{wanted}'")
             self.outbox.event("device_opened", tick=0, t=0.0, device=name, url=device.url,
                               model=device.model)
 

@@ -16,8 +16,11 @@ from typing import Any
 from drivers.base import Device
 from hil.bench.layout import DEVICE_SIGNALS
 
-SETTLED = {"speed_rad_s": 1.0, "angle_rad": 0.01}
-"""How close to zero a reported signal must be for its device to count as safe [SI units]."""
+SETTLED = {"speed_rad_s": 2.1, "angle_rad": 0.01}
+"""How close to zero a reported signal must be for its device to count as safe [SI units]. The
+speed is a SINAMICS drive's standstill threshold (p1226, 20 rpm by default): below it OFF1 has
+ended and the pulses are off, so what is left is a shaft coasting with no torque (waiting for it
+to coast from 2 to 1 rad/s took 1.7 s of every run's end)."""
 
 SAFE_TRIES = 3
 """Attempts at the safe-state command of a device whose link was not known dead."""
