@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from hil.bench.faults import REFERENCE_FAULTS, audit_run
+from hil.data.rundir import read_ticks, ticks_path
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "bench_configs" / "v90_sm150.yaml"
@@ -100,8 +101,7 @@ def report(out: Path, code: int, err: str, wall: float, duration: float, rate_hz
     """Print the soak's figures from its run directory."""
     audit = audit_run(out)
     metrics = json.loads((out / "metrics.json").read_text())
-    data = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)
-    ticks = {name: data[name] for name in data.dtype.names or ()}
+    ticks = read_ticks(ticks_path(out))
     planned = int(round(duration * rate_hz))
     delays: dict[str, list[float]] = {}
     detected = 0
@@ -158,9 +158,7 @@ def matrix(rate_hz: float, keep: Path | None, only: str | None) -> int:
             found = audit.faults[0] if audit.faults else None
             detect = found.after_s if found else None
             if found is not None and "reply_latency" in expected.spec:
-                data = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)
-                detect = latency_detected(expected.spec, {n: data[n] for n in data.dtype.names
-                                                          or ()}, found.t)
+                detect = latency_detected(expected.spec, read_ticks(ticks_path(out)), found.t)
             stop = (audit.stop_t - found.t) if found and audit.stop_t is not None else None
             ok = (code == expected.exit_code and audit.contiguous and audit.rows_lost == 0
                   and not audit.missing_files and found is not None

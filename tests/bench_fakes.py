@@ -9,19 +9,23 @@ takes ``delay`` [s], as a transport's wait would.
 ``emu://lagemu``: :class:`LagEmulator`, which serves nothing and hands out a ``lag://`` URL; it
 declares one fault kind of its own. Both are registered as entry points by the tests
 (:data:`ENTRY_POINTS`, through conftest's ``entry_points`` fixture), as a package would.
+
+:func:`wait_for_ticks`: the end-to-end bench tests' wait for a run in progress.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any, ClassVar
 from urllib.parse import parse_qs, urlsplit
 
 from drivers.base import Device
 from drivers.contracts import Emulator
 from drivers.faultkinds import FaultTable, Param
+from hil.data.rundir import EVENTS_FILE, read_events
 from hil.errors import DeviceConnectionError
 
 ENTRY_POINTS = (("hil.devices", "lag", "bench_fakes:LagDevice"),
@@ -137,3 +141,30 @@ class LagEmulator:
 
 _CONTRACT: type[Emulator] = LagEmulator
 """mypy checks here that the emulator keeps the :class:`~drivers.contracts.Emulator` contract."""
+
+
+def started_event(run_dir: Path) -> dict[str, Any] | None:
+    """The ``started`` event of the bench run writing ``run_dir`` (None before it)."""
+    try:
+        events = read_events(run_dir / EVENTS_FILE)
+    except (OSError, ValueError):  # not there yet, or its last line half written
+        return None
+    return next((e for e in events if e["kind"] == "started"), None)
+
+
+def wait_for_ticks(run_dir: Path, ticks: int, running: Callable[[], bool],
+                   rate_hz: float = 100.0, timeout_s: float = 60.0) -> dict[str, Any] | None:
+    """Wait until the bench run writing ``run_dir`` has run ``ticks`` control ticks at
+    ``rate_hz``: its ``started`` event gives the monotonic start ``t0_monotonic`` and tick k is
+    due at t0 + k / rate_hz (a ``ticks.parquet`` being written cannot be counted: its row
+    count is in the footer). Returns the started event; None when ``running()`` turned false
+    or ``timeout_s`` passed first."""
+    deadline = time.monotonic() + timeout_s
+    started = None
+    while time.monotonic() < deadline and running():
+        started = started or started_event(run_dir)
+        if started is not None and (
+                time.monotonic() >= started["t0_monotonic"] + ticks / rate_hz):
+            return started
+        time.sleep(0.02)  # polling the run's progress, with a deadline
+    return None

@@ -16,7 +16,10 @@ from conftest import RegisterEntryPoint
 from hil.bench.runner import RunOptions, run_bench
 from hil.config.checks import validate
 from hil.config.loader import Config, resolve
-from hil.data.rundir import read_events, read_json
+from hil.controllers import diagnostics_of
+from hil.data.parquet_ticks import CONFIG_KEY, STATUS_KEY, read_parquet_ticks
+from hil.data.rundir import read_events, read_json, read_ticks, ticks_path
+from hil.tick import bench_row
 
 
 @pytest.fixture(autouse=True)
@@ -28,10 +31,11 @@ def lag_backend(entry_points: RegisterEntryPoint) -> None:
 
 def _config(duration_s: float, propeller: str = "lag://speed_rad_s?tau=0.05",
             rudder: str = "lag://angle_rad?tau=0.03", rate_hz: float = 100.0,
-            **bench: Any) -> Config:
+            sections: dict[str, Any] | None = None, **bench: Any) -> Config:
     return resolve({"duration_s": duration_s, "controller": {"rate_hz": rate_hz},
                     "devices": {"propeller": {"url": propeller}, "rudder": {"url": rudder}},
-                    "bench": {"realtime": {"controller_fifo_priority": 0}, **bench}})
+                    "bench": {"realtime": {"controller_fifo_priority": 0}, **bench},
+                    **(sections or {})})
 
 
 def _run(config: Config, out: Path) -> int:
@@ -41,8 +45,7 @@ def _run(config: Config, out: Path) -> int:
 
 
 def _ticks(run: Path) -> dict[str, np.ndarray]:
-    data = np.genfromtxt(run / "ticks.csv", delimiter=",", names=True)
-    return {name: data[name] for name in data.dtype.names or ()}
+    return read_ticks(ticks_path(run))
 
 
 @pytest.mark.timeout(60)
@@ -56,6 +59,14 @@ def test_a_short_run_completes_with_every_tick_recorded(tmp_path: Path) -> None:
     assert recorded["controller"]["rate_hz"] == 200.0
     ticks = _ticks(tmp_path)
     assert np.array_equal(ticks["tick"], np.arange(200))
+    # the table is ticks.parquet, each column with its unit, the config and status in it
+    layout = bench_row(["propeller", "rudder"], diagnostics_of("proposed"))
+    columns, units, meta = read_parquet_ticks(tmp_path / "ticks.parquet")
+    assert list(columns) == list(layout.names) and units == layout.units
+    assert units["speed_sp_rad_s"] == "rad/s" and units["rudder_latency_us"] == "us"
+    assert meta[STATUS_KEY] == "completed"
+    assert meta[CONFIG_KEY] == (tmp_path / "config.yaml").read_text()
+    assert not (tmp_path / "ticks.csv").exists()   # an export (record.csv, hil export)
     steps = np.diff(ticks["t"]) / 0.005  # on the deadline grid; an overrun skips whole periods
     assert np.allclose(steps, np.round(steps)) and steps.min() >= 1 - 1e-9
     # what the device reported is what was recorded: tick k reports the lag driven by the
@@ -85,10 +96,17 @@ def test_a_short_run_completes_with_every_tick_recorded(tmp_path: Path) -> None:
 def test_a_device_that_vanishes_faults_the_run_and_the_other_is_made_safe(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code = _run(_config(5.0, rudder="lag://angle_rad?tau=0.03&fail_after=50",
-                        device_error_budget_s=0.1), tmp_path)
+                        device_error_budget_s=0.1, sections={"record": {"csv": True}}),
+                tmp_path)
     assert code == 3
     metrics = read_json(tmp_path / "metrics.json")
     assert metrics["status"] == "faulted"
+    # record.csv: ticks.csv beside ticks.parquet, the same table, even for a faulted run
+    table = read_parquet_ticks(tmp_path / "ticks.parquet")
+    assert table[2][STATUS_KEY] == "faulted"
+    exported = read_ticks(tmp_path / "ticks.csv")
+    assert list(exported) == list(table[0]) and len(exported["tick"]) == metrics["ticks"]
+    assert all(np.array_equal(exported[k], v, equal_nan=True) for k, v in table[0].items())
     assert "rudder" in metrics["reason"] and "link is down" in metrics["reason"]
     # failed exchanges are ridden through on the last value for device_error_budget_s
     # (0.1 s here: ~10 ticks), then the run stops; the failing tick's row is not recorded

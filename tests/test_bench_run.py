@@ -3,6 +3,7 @@ transports (S7 on loopback TCP, the servo on a pty), as a user runs it: a subpro
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -16,9 +17,11 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from bench_fakes import started_event, wait_for_ticks
 
 from drivers.emulation import EmulatorProcess
-from hil.data.rundir import read_events, read_json
+from hil.data.parquet_ticks import STATUS_KEY, UNFINISHED, read_parquet_ticks
+from hil.data.rundir import read_events, read_json, read_ticks, ticks_path
 from hil.realtime.clock import cpu_index
 from hil.realtime.witness import (
     PauseWitness,
@@ -51,8 +54,7 @@ class Run:
         return read_events(self.dir / "events.jsonl")
 
     def ticks(self) -> dict[str, np.ndarray]:
-        data = np.genfromtxt(self.dir / "ticks.csv", delimiter=",", names=True)
-        return {name: np.atleast_1d(data[name]) for name in data.dtype.names or ()}
+        return read_ticks(ticks_path(self.dir))
 
     def pids(self) -> list[int]:
         started = next(e for e in self.events if e["kind"] == "started")
@@ -225,9 +227,8 @@ def test_sigint_mid_run_makes_both_actuators_safe_and_exits_interrupted(
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         deadline = time.monotonic() + 60
-        ticks_file = out / "ticks.csv"
         while time.monotonic() < deadline:  # until the propeller is clearly turning
-            if (ticks_file.exists() and ticks_file.stat().st_size > 0
+            if (started_event(out) is not None
                     and emulators["propeller"].call("shaft_speed_rad_s") > 20.0):
                 break
             time.sleep(0.05)  # polling the run's progress, with a deadline
@@ -276,22 +277,17 @@ def test_a_killed_emulator_is_detected_and_the_other_actuator_made_safe(tmp_path
     assert not [pid for pid in run.pids() if _alive(pid)]
 
 
-def _start_and_wait(out: Path, *extra: str, rows: int = 100) -> tuple[subprocess.Popen[str], Run]:
-    """Start ``hil run`` and return once ``rows`` ticks are on disk."""
+def _start_and_wait(out: Path, *extra: str, rows: int = 100, **popen: Any
+                    ) -> tuple[subprocess.Popen[str], Run]:
+    """Start ``hil run`` and return once it has run ``rows`` ticks (at 100 Hz)."""
     process = subprocess.Popen(_command(out, *extra), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    run = Run(0, "", "", out)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and process.poll() is None:
-        ticks = out / "ticks.csv"
-        if ticks.exists() and ticks.read_text().count("\n") > rows:
-            break
-        time.sleep(0.05)  # polling the run's progress, with a deadline
+                               stderr=subprocess.PIPE, text=True, cwd=ROOT, **popen)
+    wait_for_ticks(out, rows, lambda: process.poll() is None)
     if process.poll() is not None:
         out_text, err_text = process.communicate()
         pytest.fail(f"hil run ended (exit {process.returncode}) before {rows} ticks: "
                     f"{err_text or out_text}")
-    return process, run
+    return process, Run(0, "", "", out)
 
 
 def _wait_gone(pids: list[int], timeout: float = 15.0) -> list[int]:
@@ -310,7 +306,7 @@ def test_sigint_at_5_s_keeps_every_metric_over_the_whole_run(tmp_path: Path) -> 
     """The MSE window [20, 120] s never began: every metric is over the whole 5 s that ran,
     and metrics.json says so (it was a one-sample MSE over [t_end, t_end])."""
     out = tmp_path / "sigint5"
-    process, run = _start_and_wait(out, "--duration", "30", rows=500)
+    process, run = _start_and_wait(out, "--duration", "30", rows=520)  # >= 500 done
     try:
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=30)
@@ -338,12 +334,13 @@ def test_kill_9_of_the_supervisor_loses_at_most_a_quarter_second_of_rows_and_rep
     process, run = _start_and_wait(out, "--duration", "60", *_plain_urls(emulators), rows=200)
     try:
         started = next(e for e in run.events if e["kind"] == "started")
-        # the kill lands 0.4 s after a flush was seen (the table grew), not right after one:
-        # flushing every 0.5 s would lose ~0.45 s here, flushing every 0.1 s at most 0.15 s
-        ticks_file, size = out / "ticks.csv", (out / "ticks.csv").stat().st_size
+        # the kill lands 0.4 s after the table's file grew (a row group written): flushing
+        # to the writer every 0.5 s would lose ~0.45 s here, every 0.1 s at most 0.15 s
+        table = out / "ticks.parquet"
+        size = table.stat().st_size
         deadline = time.monotonic() + 10
-        while ticks_file.stat().st_size == size and time.monotonic() < deadline:
-            time.sleep(0.005)  # polling for the next flush, with a deadline
+        while table.stat().st_size == size and time.monotonic() < deadline:
+            time.sleep(0.005)  # polling for the next row group, with a deadline
         kill_at = time.monotonic() + 0.4
         while time.monotonic() < kill_at:
             time.sleep(0.005)  # choosing the moment of the kill (not synchronisation)
@@ -354,12 +351,14 @@ def test_kill_9_of_the_supervisor_loses_at_most_a_quarter_second_of_rows_and_rep
         if process.poll() is None:
             process.kill()
             process.communicate()
-    assert _wait_gone(run.pids()) == []  # PDEATHSIG: the children followed...
+    # PDEATHSIG: the children followed; the table's writer finished the file and exited...
+    assert "writer" in started["pids"] and _wait_gone(run.pids()) == []
     # ... after their safe sequence: drive in OFF1 and ramped down, rudder centred
     snapshot = emulators["propeller"].call("snapshot")
     assert snapshot["state"] != "operation_enabled" and abs(snapshot["speed_rad_s"]) < 2.0
     assert emulators["rudder"].call("get_goal_rad") == pytest.approx(0.0, abs=1e-3)
     ticks = run.ticks()
+    assert read_parquet_ticks(out / "ticks.parquet")[2][STATUS_KEY] == UNFINISHED
     assert np.array_equal(ticks["tick"], np.arange(len(ticks["tick"])))
     ran_s = killed_at - started["t0_monotonic"]   # what the control loop ran before the kill
     kept_s = float(ticks["t"][-1]) + 0.01          # what the tick table holds
@@ -385,6 +384,37 @@ def test_kill_9_of_the_supervisor_loses_at_most_a_quarter_second_of_rows_and_rep
     for name in ("fig2_path.png", "fig3_errors.png", "fig13_bench_path.png",
                  "fig15_bench_inputs.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+
+
+@pytest.mark.timeout(90)
+def test_kill_9_of_the_run_s_process_group_still_leaves_a_finished_tick_table(
+        tmp_path: Path) -> None:
+    """``kill -9 -PGID`` takes hil, its plant and controller and their emulators at once; the
+    table's writer, in its own session, is not in that group: it finishes the file when its
+    pipe closes and exits by itself."""
+    out = tmp_path / "killpg"
+    process, run = _start_and_wait(out, "--duration", "60", rows=100, start_new_session=True)
+    started: dict[str, Any] = {}
+    try:
+        assert process.poll() is None, process.communicate()
+        started = next(e for e in run.events if e["kind"] == "started")
+        writer = started["pids"]["writer"]
+        assert os.getpgid(writer) == writer != os.getpgid(process.pid)
+        os.killpg(process.pid, signal.SIGKILL)
+        process.communicate(timeout=10)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.communicate()
+        for name in started.get("shm", []):  # its resource tracker died with the group
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(f"/dev/shm/{name}")
+    assert process.returncode == -signal.SIGKILL
+    assert _wait_gone(run.pids()) == []  # the writer too, by itself
+    columns, _, meta = read_parquet_ticks(out / "ticks.parquet")
+    assert meta[STATUS_KEY] == UNFINISHED and meta["hil.config"]
+    ticks = columns["tick"]
+    assert len(ticks) >= 50 and np.array_equal(ticks, np.arange(len(ticks)))
 
 
 def _kill_child_and_collect(process: subprocess.Popen[str], run: Run, child: str) -> str:

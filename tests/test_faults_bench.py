@@ -19,7 +19,7 @@ import pytest
 
 from hil.bench.faults import REFERENCE_FAULTS, RUN_FILES, Expected, RunAudit, audit_run
 from hil.cli import main
-from hil.data.rundir import read_events, read_json
+from hil.data.rundir import read_events, read_json, read_ticks, ticks_path
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "bench_configs" / "v90_sm150.yaml"
@@ -77,7 +77,7 @@ def test_transient_faults_within_the_retry_budget_are_counted_and_the_run_comple
     assert rudder["retries"] >= 2                               # each retried within its tick
     assert metrics["missed_cycles"] >= 4                        # the 50 ms stall at 10 ms
     # the S7 replies were 2 ms late while the latency fault lasted (write and read: >= 4 ms)
-    data = np.genfromtxt(run / "ticks.csv", delimiter=",", names=True)
+    data = read_ticks(ticks_path(run))
     t, latency = data["t"], data["propeller_latency_us"]
     during = latency[(t > 2.05) & (t < 2.35) & np.isfinite(latency)]
     before = latency[(t > 0.2) & (t < 0.45) & np.isfinite(latency)]
@@ -149,7 +149,7 @@ def _assert_degraded(run: Path, spec: str, fault_t: float) -> None:
         assert read_json(run / "metrics.json")["missed_cycles"] >= factor - 1
         return
     latency_s = float(rest.split("latency_s=")[1].split(":")[0])
-    data = np.genfromtxt(run / "ticks.csv", delimiter=",", names=True)
+    data = read_ticks(ticks_path(run))
     column = data[f"{target}_latency_us"]
     before = np.nanmedian(column[(data["t"] < fault_t) & (data["t"] > 0.1)])
     after = np.nanmedian(column[(data["t"] > fault_t + 0.05) & (data["t"] < fault_t + 0.4)])
@@ -161,5 +161,5 @@ def test_run_files_are_what_the_recorder_writes() -> None:
     """The audit's idea of a complete run directory is the recorder's."""
     from hil.data import record
 
-    assert set(RUN_FILES) == {record.CONFIG_FILE, record.TICKS_FILE, record.EVENTS_FILE,
+    assert set(RUN_FILES) == {record.CONFIG_FILE, record.TICKS_PARQUET, record.EVENTS_FILE,
                               record.METRICS_FILE}

@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from drivers.emulation import EmulatorProcess
-from hil.data.record import read_events, read_json
+from hil.data.rundir import read_events, read_json, read_ticks, ticks_path
 
 ROOT = Path(__file__).resolve().parent.parent
 HIL = str(Path(sys.executable).with_name("hil"))
@@ -35,7 +35,7 @@ def test_a_30_s_modbus_run_exits_0_complete_and_converging(config: str, tmp_path
     out = tmp_path / config
     done = _run(config, out, "--duration", "30")
     assert done.returncode == 0, done.stderr
-    data = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)
+    data = read_ticks(ticks_path(out))
     assert np.array_equal(data["tick"], np.arange(3000))
     metrics = read_json(out / "metrics.json")
     assert metrics["status"] == "completed" and metrics["rows_dropped"] == 0

@@ -106,6 +106,7 @@ KILLED_RUN = textwrap.dedent("""
     import sys, time
     from hil.data.parquet_ticks import BackgroundParquetWriter
     writer = BackgroundParquetWriter(sys.argv[1], ("tick", "t"), {"tick": "1", "t": "s"})
+    print(writer.pid, flush=True)
     started = time.monotonic()
     k = 0
     while True:  # 2000 ticks per second of wall time, forever
@@ -118,26 +119,50 @@ KILLED_RUN = textwrap.dedent("""
 """)
 
 
+def _gone(pid: int, timeout_s: float = 30.0) -> bool:
+    """Whether process ``pid`` (not our child) has exited within ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                if f.read().rsplit(")", 1)[1].split()[0] == "Z":
+                    return True
+        except OSError:
+            return True
+        time.sleep(0.02)  # polling the process's exit, with a deadline
+    return False
+
+
 @pytest.mark.timeout(60)
-def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path) -> None:
+@pytest.mark.parametrize("whole_group", [False, True], ids=["kill -9 PID", "kill -9 -PGID"])
+def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path,
+                                                          whole_group: bool) -> None:
+    """The run alone, or its whole process group (a Ctrl-C or ``kill -9 -PGID`` reaches every
+    process of the group): the writer, in a session of its own, finishes the file and exits."""
     path = tmp_path / "ticks.parquet"
     run = subprocess.Popen([sys.executable, "-c", KILLED_RUN, str(path)],
-                           stdout=subprocess.PIPE, text=True)
+                           stdout=subprocess.PIPE, text=True, start_new_session=True)
     assert run.stdout is not None
     try:
+        writer = int(run.stdout.readline())
+        assert os.getsid(writer) == os.getpgid(writer) == writer != os.getpgid(run.pid)
         last = (0, 0.0)
         while last[1] < 1.5:  # 1.5 s of ticks, then kill -9 the run (not its writer)
             line = run.stdout.readline()
             assert line, "the run ended by itself"
             k, t = line.split()
             last = (int(k), float(t))
-        os.kill(run.pid, signal.SIGKILL)
+        if whole_group:
+            os.killpg(run.pid, signal.SIGKILL)
+        else:
+            os.kill(run.pid, signal.SIGKILL)
         run.wait()
     finally:
         if run.poll() is None:
             run.kill()
             run.wait()
         run.stdout.close()
+    assert _gone(writer), "the writer did not exit when its pipe closed"
     columns, _, meta = _when_finished(path)
     ticks = columns["tick"]
     assert np.array_equal(ticks, np.arange(len(ticks)))  # contiguous from 0
@@ -221,3 +246,19 @@ def test_a_simulation_killed_with_sigkill_reports_from_its_parquet(
     assert metrics["status"] == "lost" and metrics["ticks"] == len(ticks)
     assert isinstance(metrics["mse_p"], float)
     assert all((out / name).is_file() for name in FIGURES)
+
+
+@pytest.mark.timeout(60)
+def test_record_csv_writes_ticks_csv_beside_the_parquet_at_the_end(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    assert main(["run", str(PAPER), "--out", str(out), "--duration", "0.5", "--no-figures",
+                 "--set", "record.csv=true"]) == 0
+    columns = read_parquet_ticks(out / "ticks.parquet")[0]
+    exported = read_ticks(out / "ticks.csv")
+    assert list(exported) == list(columns) and len(exported["tick"]) == 500
+    assert all(np.array_equal(exported[k], columns[k]) for k in columns)
+    capsys.readouterr()
+    assert main(["check", str(PAPER), "--set", "record.csv=3"]) == 2
+    err = capsys.readouterr().err
+    assert "record.csv" in err and len(err.strip().splitlines()) == 1, err

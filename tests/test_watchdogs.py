@@ -18,8 +18,10 @@ from typing import Any
 
 import pytest
 import yaml
+from bench_fakes import wait_for_ticks
 
 from drivers.emulation import EmulatorProcess
+from hil.data.rundir import read_ticks, ticks_path
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "bench_configs" / "v90_sm150.yaml"
@@ -84,12 +86,7 @@ def freeze_once(out: Path, child: str, urls: list[str], extra: tuple[str, ...],
                                text=True, cwd=ROOT)
     pid = None
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and process.poll() is None:
-            ticks = out / "ticks.csv"
-            if ticks.exists() and ticks.read_text().count("\n") > 150:
-                break
-            time.sleep(0.05)   # polling the run's progress, with a deadline
+        wait_for_ticks(out, 150, lambda: process.poll() is None)
         if process.poll() is not None:
             raise EndedEarly(f"the run ended before the freeze: {process.communicate()[1]}")
         started = next(e for e in events(out) if e["kind"] == "started")
@@ -221,7 +218,7 @@ def test_the_plant_catches_up_after_missed_deadlines(tmp_path: Path) -> None:
     assert code == 0, err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["plant_overruns"] >= 1
-    data = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)
+    data = read_ticks(ticks_path(out))
     x, y = data["x"], data["y"]
     step = np.hypot(np.diff(x), np.diff(y))
     still = step == 0.0
@@ -253,7 +250,7 @@ def test_sequential_exchanges_run_the_bench_too(tmp_path: Path) -> None:
     assert code == 0, err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["ticks"] == 100
-    data = np.genfromtxt(out / "ticks.csv", delimiter=",", names=True)
+    data = read_ticks(ticks_path(out))
     assert np.all(np.isfinite(data["propeller_latency_us"]))
     assert np.all(np.isfinite(data["rudder_latency_us"]))
     assert np.median(data["propeller_latency_us"]) > 0 and np.median(

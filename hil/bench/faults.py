@@ -40,6 +40,16 @@ from drivers.base import Device
 from drivers.contracts import EmulatorHandle
 from drivers.faultkinds import Param
 from drivers.registry import emulator_model
+from hil.data.rundir import (
+    CONFIG_FILE,
+    EVENTS_FILE,
+    METRICS_FILE,
+    TICKS_PARQUET,
+    read_events,
+    read_metrics,
+    read_ticks,
+    ticks_path,
+)
 from hil.errors import ConfigError, HilError
 
 # -- what can be injected ----------------------------------------------------------------------
@@ -425,8 +435,9 @@ class FaultInjector:
 
 # -- accounting after a run ---------------------------------------------------------------------
 
-RUN_FILES = ("config.yaml", "ticks.csv", "events.jsonl", "metrics.json")
-"""What a finished run directory holds, whatever the end."""
+RUN_FILES = (CONFIG_FILE, TICKS_PARQUET, EVENTS_FILE, METRICS_FILE)
+"""What a finished run directory holds, whatever the end (its tick table: ``ticks.parquet``,
+or the ``ticks.csv`` of an older run, :func:`hil.data.rundir.ticks_path`)."""
 
 _STOP_EVENTS = frozenset({"finished"})
 
@@ -482,18 +493,17 @@ def _detector(injected: Mapping[str, Any], event: Mapping[str, Any]) -> str | No
 
 
 def audit_run(run_dir: str | Path, horizon_s: float = WATCH_HORIZON_S) -> RunAudit:
-    """Read a run directory: its status, whether the ``tick`` column of ``ticks.csv`` runs
+    """Read a run directory: its status, whether the ``tick`` column of its tick table runs
     0, 1, 2... with no gap, how many rows are missing against ``metrics.json``'s ``ticks``,
     which files are missing, and for each ``fault_injected`` event the first later event (within
     ``horizon_s`` [s]) that reveals it: ``fault_detected``, a ``device_error`` of its device,
     an overrun warning for a stalled tick, or the run's stop."""
-    from hil.data.rundir import EVENTS_FILE, read_events, read_metrics, read_ticks, ticks_path
-
     run = Path(run_dir)
-    missing = [name for name in RUN_FILES if not (run / name).is_file()]
+    table = ticks_path(run)
+    missing = [name for name in RUN_FILES if not (run / name).is_file()
+               and not (name == TICKS_PARQUET and table.is_file())]
     metrics = read_metrics(run)
-    ticks = ([int(tick) for tick in read_ticks(ticks_path(run))["tick"]]
-             if ticks_path(run).is_file() else [])
+    ticks = [int(tick) for tick in read_ticks(table)["tick"]] if table.is_file() else []
     contiguous = ticks == list(range(len(ticks)))
     expected = int(metrics.get("ticks", ticks[-1] + 1 if ticks else 0))
     gaps = sum(max(0, b - a - 1) for a, b in zip(ticks, ticks[1:], strict=False))

@@ -20,7 +20,7 @@ import numpy as np
 
 from hil.bench.settings import BenchSettings
 from hil.bench.supervisor import Outcome, Supervisor
-from hil.data.record import RunRecorder, make_run_dir
+from hil.data.record import RunRecorder, make_run_dir, record_spec
 from hil.data.rundir import RunStatus
 from hil.tick import LATENESS, bench_row, device_latency_column
 
@@ -61,8 +61,9 @@ def run_bench(config: Config, options: RunOptions | None = None) -> int:
     from hil.config.loader import to_yaml
     from hil.controllers import diagnostics_of
 
-    recorder = RunRecorder(run_dir, bench_row(
-        list(config.devices), diagnostics_of(config.scenario.controller.name)).names)
+    layout = bench_row(list(config.devices), diagnostics_of(config.scenario.controller.name))
+    recorder = RunRecorder(run_dir, layout.names, background=True, units=layout.units,
+                           csv=record_spec(config.sections).csv)
     recorder.write_config(to_yaml(config))
     dashboard = _dashboard(config, options.no_live)
     supervisor = Supervisor(config, settings, duration, recorder, options.faults,

@@ -3,7 +3,9 @@
 Order: shared memory; the plant process (publishes the initial state, reports ready) and the
 controller process (opens the devices and their emulators, reports ready), started together;
 then, once both are ready, ``go`` with a common start time ``t0`` a little ahead. While the
-run lasts, every ``POLL_S`` it moves the tick rows from the ring into ``ticks.csv``, the
+run lasts, every ``POLL_S`` it moves the tick rows from the ring to the writer of
+``ticks.parquet`` (a child process in its own session, which finishes the file even when this
+one is killed: :class:`hil.data.parquet_ticks.BackgroundParquetWriter`), the
 children's events into ``events.jsonl``, checks that
 both processes are alive and their heartbeats advance, and turns Ctrl-C into a stop request.
 The controller ends the run (its safe sequence) and reports; then the plant is stopped, both
@@ -47,16 +49,17 @@ enable the drives."""
 
 FLUSH_S = 0.1
 """Longest time a row stays in the supervisor's memory once drained from the ring, before it
-is handed to the OS [s]: a ``kill -9`` of the supervisor loses at most this plus one watch
-period (``POLL_S``) of rows, 0.15 s, whatever the tick rate (flushed by time, not volume)."""
+is handed to the table's writer process [s]: a ``kill -9`` of the supervisor loses at most this
+plus one watch period (``POLL_S``) of rows, 0.15 s, whatever the tick rate (flushed by time,
+not volume); the writer keeps what it received and finishes the file."""
 
 REAP_TIMEOUT_S = 5.0
+"""How long a child may take to exit once told to, before it is killed [s]."""
 
 KEPT = ("tick", "t", "x_e", "y_e", "psi_e", "e_psi", "u", "u_d", "r", "r_d", "tau_u_cmd",
         "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r", "d_u_hat", "d_v_hat", "d_r_hat")
 """Tick columns the metrics need (``controller.metrics``), kept in memory with every ``*_us``
-column; the others go only to ``ticks.csv`` (a long 500 Hz run stays small in memory)."""
-"""How long a child may take to exit once told to, before it is killed [s]."""
+column; the others go only to ``ticks.parquet`` (a long 500 Hz run stays small in memory)."""
 
 
 @dataclass
@@ -103,7 +106,7 @@ class Supervisor:
         self.columns = self.layout.names
         self._i_tick, self._i_t = self.layout.indices(("tick", "t"))
         self.kept_columns = tuple(c for c in self.columns if c in KEPT or c.endswith("_us"))
-        """The columns kept in memory for the end-of-run metrics (all are in ticks.csv)."""
+        """The columns kept in memory for the end-of-run metrics (all are in the tick table)."""
         self._keep = [self.columns.index(c) for c in self.kept_columns]
         self.outcome = Outcome()
         self.interrupted = False
@@ -115,6 +118,9 @@ class Supervisor:
         self._controller_done = False
         self._plant_done = False
         self._pids: dict[str, int] = {}
+        writer_pid = getattr(recorder.ticks, "pid", None)
+        if writer_pid is not None:  # the tick table's writer process (the started event's)
+            self._pids["writer"] = writer_pid
         self._flushed_at = time.monotonic()
         self._fallback_done = False
         self._started = False

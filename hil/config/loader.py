@@ -43,6 +43,7 @@ from plant.actuators import ActuatorSpec
 
 SECTIONS: dict[str, type | tuple[str, str] | None] = {
     "campaign": ("hil.campaign.spec", "CampaignSpec"),
+    "record": ("hil.data.record", "RecordSpec"),
 }
 """Top-level sections beyond those of the module docstring, by name: a dataclass to build the
 section into, a lazily imported ("module", "Class"), or None to keep the mapping as it is.

@@ -18,6 +18,7 @@ from hil.config import schema
 from hil.config.scenario import Scenario
 from hil.controllers import GROUP as CONTROLLERS_GROUP
 from hil.controllers import controller_class
+from hil.data.record import RECORD_SECTION, RecordSpec
 from plant.actuators import ActuatorSpec
 
 HEADER = """# Configuration reference
@@ -84,6 +85,10 @@ def reference_markdown() -> str:
     lines += _section("`bench:`", "Rates, supervision and real-time settings of a run with "
                       "devices.", schema.reference(
                           BenchSettings, "bench", {"control_rate_hz": "controller.rate_hz"}))
+    lines += _section("`record:`", "What a run writes beside its tick table "
+                      "`ticks.parquet` (a simulation, a bench run, a campaign's point); "
+                      "[run-directory.md](run-directory.md).",
+                      schema.reference(RecordSpec, RECORD_SECTION))
     lines += _section("`actuators:`", "The propeller and rudder physics the bench's plant "
                       "applies and the allocation inverts.",
                       schema.reference(ActuatorSpec, "actuators"))

@@ -7,10 +7,12 @@ resolved config is in the file's metadata at ``hil.config`` and its end state at
 run goes.
 
 A Parquet file is only readable once its footer is written, so :class:`BackgroundParquetWriter`
-keeps the file in a child process (``python -m hil.data.parquet_ticks``) that ignores Ctrl-C and
-writes the footer when its pipe closes: when the run's own process is killed (``kill -9``) the
-child still finishes the file, with ``hil.status: unfinished``, and only the rows the run had
-not yet sent are lost (at most ``flush_interval_s`` of ticks). :class:`ParquetTickWriter` writes
+keeps the file in a child process (``python -m hil.data.parquet_ticks``) that ignores Ctrl-C,
+runs in its own session (so a signal to the run's process group, a Ctrl-C or a ``kill -9
+-PGID``, does not reach it) and writes the footer when its pipe closes, then exits: when the
+run's own process is killed (``kill -9``, alone or with its group) the child still finishes the
+file, with ``hil.status: unfinished``, and only the rows the run had not yet sent are lost (at
+most ``flush_interval_s`` of ticks). :class:`ParquetTickWriter` writes
 in this process (a campaign's points, which rerun when killed).
 """
 
@@ -178,7 +180,8 @@ class ParquetTickWriter:
 class BackgroundParquetWriter:
     """A :class:`ParquetTickWriter` in a child process; this process packs each row into a
     float64 buffer and sends it every ``flush_interval_s`` [s] (or 1 MB). :meth:`close` sends
-    the ``status`` and waits for the child to finish the file."""
+    the ``status`` and waits for the child to finish the file. The child is the leader of its
+    own session and process group (:attr:`pid`); it exits when its pipe closes."""
 
     def __init__(self, path: str | Path, columns: Sequence[str], units: Mapping[str, str],
                  config_yaml: str = "", flush_interval_s: float = FLUSH_INTERVAL_S) -> None:
@@ -191,7 +194,9 @@ class BackgroundParquetWriter:
         self._rows = 0
         self._child: subprocess.Popen[bytes] | None = subprocess.Popen(
             [sys.executable, "-m", "hil.data.parquet_ticks", str(self.path)],
-            stdin=subprocess.PIPE, close_fds=True)
+            stdin=subprocess.PIPE, close_fds=True, start_new_session=True)
+        self.pid: int = self._child.pid
+        """The writer child's process id (also its session and process group id)."""
         if self._child.stdin is not None and hasattr(fcntl, "F_SETPIPE_SZ"):
             with contextlib.suppress(OSError):
                 fcntl.fcntl(self._child.stdin.fileno(), fcntl.F_SETPIPE_SZ, _PIPE_SIZE_BYTES)

@@ -3,8 +3,9 @@
 A run directory (default ``runs/<YYYYmmdd-HHMMSS>-<name>/``) holds
 
 - ``config.yaml``: the resolved configuration the run used,
-- ``ticks.csv``: a header row, then one row per control tick (columns and units in
-  ``docs/run-directory.md``),
+- ``ticks.parquet``: one row per control tick, each column with its unit
+  (:mod:`hil.data.parquet_ticks`; ``docs/run-directory.md``), and ``ticks.csv`` beside it when
+  the config says ``record.csv: true`` (:class:`RecordSpec`),
 - ``events.jsonl``: one JSON object per line (``kind``, ``tick``, ``t`` and free fields),
 - ``metrics.json``: the run's summary (controller, status, MSEs, input extremes, ...),
 - ``fig*.png``: the figures drawn by :mod:`hil.data.report`.
@@ -13,8 +14,8 @@ A run directory (default ``runs/<YYYYmmdd-HHMMSS>-<name>/``) holds
 
 The writers are generic over column names so that the bench can add its own columns. They
 buffer in memory and push to the operating system at least every ``flush_interval_s`` of wall
-time (checked every few rows); the bench's supervisor also flushes by time, every 0.1 s, so a
-``kill -9`` of a bench run loses at most 0.15 s of ticks.
+time (checked every few rows); the bench's supervisor also flushes by time, every 0.1 s, to its
+table's writer process, so a ``kill -9`` of a bench run loses at most 0.15 s of ticks.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import threading
 import time
 from array import array
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 from types import TracebackType
@@ -60,6 +62,26 @@ PIPE_SIZE_BYTES = 1 << 20
 
 _CHECK_EVERY = 64
 """Rows between two looks at the clock (reading it costs as much as buffering a row)."""
+
+RECORD_SECTION = "record"
+"""The config's top-level section of :class:`RecordSpec`."""
+
+
+@dataclass(frozen=True)
+class RecordSpec:
+    """The ``record:`` section of a config: what a run writes beside its ``ticks.parquet``
+    (simulation, bench and a campaign's points alike)."""
+
+    csv: bool = field(default=False, metadata={
+        "doc": "also write ticks.csv when the run ends, beside ticks.parquet (the table hil "
+               "export RUN_DIR --csv writes; a killed run has none until that export)",
+        "unit": ""})
+
+
+def record_spec(sections: Mapping[str, Any]) -> RecordSpec:
+    """The :class:`RecordSpec` of a config's ``sections`` (the defaults without one)."""
+    spec = sections.get(RECORD_SECTION)
+    return spec if isinstance(spec, RecordSpec) else RecordSpec()
 
 
 def make_run_dir(base: str | Path, name: str, now: datetime | None = None) -> Path:
@@ -335,16 +357,18 @@ class RunRecorder(_Closing):
 
     ``tick(row)`` and ``event(...)`` during the run; ``finish(metrics)`` at the end writes
     ``metrics.json`` and closes the files (``close()`` alone closes without metrics).
-    ``background=True`` formats the tick table in a child process (fast simulations). Given the
-    columns' ``units``, the table is ``ticks.parquet`` (:mod:`hil.data.parquet_ticks`: row groups
-    every 0.25 s at most, the config and the status in its metadata), else ``ticks.csv``.
+    ``background=True`` writes the tick table in a child process (simulations, the bench).
+    Given the columns' ``units``, the table is ``ticks.parquet`` (:mod:`hil.data.parquet_ticks`:
+    row groups every 0.25 s at most, the config and the status in its metadata; with ``csv``,
+    ``ticks.csv`` is exported beside it when it is closed), else ``ticks.csv``.
     """
 
     def __init__(self, run_dir: str | Path, columns: Sequence[str],
                  flush_interval_s: float = FLUSH_INTERVAL_S, background: bool = False,
-                 units: Mapping[str, str] | None = None) -> None:
+                 units: Mapping[str, str] | None = None, csv: bool = False) -> None:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        self._csv = csv and units is not None
         self.ticks: Any
         if units is not None:
             from hil.data import parquet_ticks
@@ -378,11 +402,17 @@ class RunRecorder(_Closing):
         write_json(self.run_dir / METRICS_FILE, metrics)
 
     def close_ticks(self, status: str | None = None) -> None:
-        """Close the tick table (a Parquet one records ``status``); idempotent."""
+        """Close the tick table (a Parquet one records ``status``; with ``csv``, then export
+        ``ticks.csv``); idempotent."""
         if status is not None and hasattr(self.ticks, "set_config"):
             self.ticks.close(str(status))
         else:
             self.ticks.close()
+        if self._csv:
+            from hil.data.parquet_ticks import export_csv
+
+            self._csv = False
+            export_csv(self.run_dir)
 
     def close(self, status: str | None = None) -> None:
         """Flush and close the files; idempotent."""

@@ -18,7 +18,7 @@ from controller.base import ControlOutput
 from hil.config.loader import Config, to_yaml
 from hil.config.scenario import Scenario
 from hil.data.rebuild import sim_metrics
-from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter
+from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter, record_spec
 from hil.data.rundir import RunStatus, count_rows, read_ticks
 from hil.sim.loop import SimResult, rows_of, simulate
 from hil.tick import SimRow
@@ -52,7 +52,8 @@ def run_to_dir(config: Config, run_dir: str | Path,
                background: bool = True) -> SimResult:
     """Simulate ``config.scenario`` and write the complete run directory ``run_dir``, its tick
     table as ``ticks.parquet`` (written by a child process that finishes the file even when
-    this one is killed; ``background=False``: in this process, for a campaign's points).
+    this one is killed; ``background=False``: in this process, for a campaign's points), and
+``ticks.csv`` beside it at the end when the config says ``record.csv: true``.
 
     ``progress(fraction)`` is called as the run advances. On Ctrl-C (or any exception) the
     files written so far are closed, ``metrics.json`` says ``status: interrupted`` (or
@@ -61,7 +62,7 @@ def run_to_dir(config: Config, run_dir: str | Path,
     scenario = config.scenario
     rows = rows_of(scenario)
     recorder = RunRecorder(run_dir, rows.layout.names, background=background,
-                           units=rows.layout.units)
+                           units=rows.layout.units, csv=record_spec(config.sections).csv)
     recorder.write_config(to_yaml(config))
     rate_hz = scenario.controller.rate_hz
     recorder.event("start", 0, 0.0, controller=scenario.controller.name,
