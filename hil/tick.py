@@ -6,13 +6,14 @@ floats at those precomputed places, and the packers below write a whole record i
 (no tuple or array built per tick beyond the call's arguments). Every record is a
 concatenation of the named groups defined here, in the order given:
 
-- :data:`SIM_ROW`: the fields every row of a simulation's ``ticks.csv`` starts with:
+- :data:`SIM_ROW`: the fields every row of a simulation's ``ticks.parquet`` starts with:
   :data:`CLOCK`, :data:`VEHICLE`, :data:`GUIDANCE`, :data:`INPUTS`, :data:`DISTURBANCE`; the
   run's controller's declared diagnostics follow (:class:`SimRow`, :mod:`controller.contract`);
-- :func:`bench_row`: one row of a bench's ``ticks.csv``: the simulation's, then
-  :data:`BENCH_FIELDS` and each device's exchange latency;
+- :func:`bench_row`: one row of a bench's ``ticks.parquet``: the simulation's (with the
+  measured state when the sensors are modelled), then :data:`BENCH_FIELDS` and each device's
+  exchange latency;
 - :data:`STATE`: what the bench's plant process publishes (``t``, :data:`VEHICLE`,
-  :data:`DISTURBANCE`, :data:`APPLIED`);
+  :data:`DISTURBANCE`, :data:`APPLIED`, :data:`MEASURED`);
 - :data:`FEEDBACK`: what the controller process gives back to the plant (the reported
   propeller speed and rudder angle).
 
@@ -154,9 +155,12 @@ VEHICLE_STATE = Layout(VEHICLE, UNITS)
 """The vehicle state tuple (:data:`plant.params.State`): x, y [m], psi [rad], u, v [m/s],
 r [rad/s]."""
 
-STATE = Layout(("t",) + VEHICLE + DISTURBANCE + APPLIED, UNITS)
-"""Plant -> controller (bench): time since the start [s], the vehicle state, the disturbance
-and the thrust [N] and yaw moment [N m] the plant applied."""
+STATE = Layout(("t",) + VEHICLE + DISTURBANCE + APPLIED, UNITS) + Layout(
+    MEASURED, MEASURED_ROW.units)
+"""Plant -> controller (bench): time since the start [s], the true vehicle state, the
+disturbance, the thrust [N] and yaw moment [N m] the plant applied, and the vehicle state as
+the sensors measured it (:mod:`plant.sensors`; the true state when they are exact): the
+controller steers on the measured state and records the true one beside it."""
 
 FEEDBACK = Layout((SPEED_ACTUAL, ANGLE_ACTUAL), UNITS)
 """Controller -> plant (bench): the propeller speed [rad/s] and rudder angle [rad] the devices
@@ -179,12 +183,13 @@ def sim_layout(diagnostics: Sequence[Diagnostic] = (), measured: bool = False) -
     return head + Layout((d[0] for d in diagnostics), {d[0]: d[1] for d in diagnostics})
 
 
-def bench_row(device_names: Sequence[str], diagnostics: Sequence[Diagnostic] = ()) -> Layout:
-    """One tick of a bench run: the simulation's fields (with the controller's
-    ``diagnostics``), the setpoints and actuals, the lateness and each device's exchange
-    latency."""
+def bench_row(device_names: Sequence[str], diagnostics: Sequence[Diagnostic] = (),
+              measured: bool = False) -> Layout:
+    """One tick of a bench run: the simulation's fields (with the measured state when the
+    sensors are ``measured``, and the controller's ``diagnostics``), the setpoints and
+    actuals, the lateness and each device's exchange latency."""
     latencies = tuple(device_latency_column(name) for name in device_names)
-    return sim_layout(diagnostics) + Layout(BENCH_FIELDS + latencies,
+    return sim_layout(diagnostics, measured) + Layout(BENCH_FIELDS + latencies,
                                             {**UNITS, **dict.fromkeys(latencies, "us")})
 
 
@@ -224,9 +229,11 @@ class SimRow:
 
 
 def pack_state(buffer: Buffer, t: float, state: Sequence[float], d: Sequence[float],
-               tau_u: float, tau_r: float) -> None:
-    """Write one :data:`STATE` record into ``buffer`` (an ``array('d')`` of its length)."""
-    _pack_state(buffer, 0, t, *state, *d, tau_u, tau_r)
+               tau_u: float, tau_r: float, measured: Sequence[float]) -> None:
+    """Write one :data:`STATE` record into ``buffer`` (an ``array('d')`` of its length):
+    time ``t`` [s], the true ``state``, the disturbance ``d``, the applied inputs and the
+    ``measured`` state."""
+    _pack_state(buffer, 0, t, *state, *d, tau_u, tau_r, *measured)
 
 
 _output_guidance = attrgetter(*GUIDANCE, *DEMANDED)
@@ -237,12 +244,14 @@ class BenchRow:
     from the plant's :data:`STATE` record, the controller's output and the devices' values.
 
     The row's ``tau_u``, ``tau_r`` are what the plant applied (the forces of the reported
-    actuators), not the controller's saturated demand."""
+    actuators), not the controller's saturated demand; its vehicle state is the true one, and
+    when the sensors are modelled (``measured``) the measured one follows the disturbance, as
+    in a simulation's row."""
 
     def __init__(self, device_names: Sequence[str],
-                 diagnostics: Sequence[Diagnostic] = ()) -> None:
-        self.layout = bench_row(device_names, diagnostics)
-        sim = SimRow(diagnostics)
+                 diagnostics: Sequence[Diagnostic] = (), measured: bool = False) -> None:
+        self.layout = bench_row(device_names, diagnostics, measured)
+        sim = SimRow(diagnostics, measured)
         self.tail = sim.tail
         """``tail(out)``: the controller's declared diagnostics (:class:`SimRow`)."""
         self._pack = struct.Struct(f"{len(sim.layout) + len(BENCH_FIELDS)}d").pack_into
@@ -253,8 +262,13 @@ class BenchRow:
         """Place of each device's latency [us] in :attr:`values` (NaN on a tick it was not
         exchanged: its exchange's step writes it every tick)."""
         self.vehicle = STATE.getter(VEHICLE)
-        """``vehicle(record)``: the vehicle state of a :data:`STATE` record, as a tuple."""
-        self._applied_and_disturbance = STATE.getter(APPLIED + DISTURBANCE)
+        """``vehicle(record)``: the true vehicle state of a :data:`STATE` record, as a
+        tuple."""
+        self.sensed = STATE.getter(MEASURED)
+        """``sensed(record)``: the measured vehicle state of a :data:`STATE` record, as a
+        tuple (what the controller steers on)."""
+        self._applied_and_disturbance = STATE.getter(
+            APPLIED + DISTURBANCE + (MEASURED if measured else ()))
 
     def write(self, tick: int, t: float, record: Sequence[float], out: ControlOutput,
               speed_sp: float, speed: float, angle_sp: float, angle: float,
@@ -264,8 +278,9 @@ class BenchRow:
         the latencies stay as the exchanges set them (:attr:`latency`). Returns
         :attr:`values`."""
         values = self.values
-        # SIM_ROW's groups in its order (APPLIED from the plant), the diagnostics, then
-        # BENCH_FIELDS, in one call; tests/test_tick.py checks every field's place
+        # SIM_ROW's groups in its order (APPLIED from the plant; MEASURED_ROW's measured
+        # state after the disturbance), the diagnostics, then BENCH_FIELDS, in one call;
+        # tests/test_tick.py checks every field's place
         self._pack(values, 0, tick, t, *self.vehicle(record), *_output_guidance(out),
                    *self._applied_and_disturbance(record), *self.tail(out),
                    speed_sp, speed, angle_sp, angle, lateness_us)

@@ -6,6 +6,9 @@ lower than the control rate: at each sensor update (every ``round(rate_hz_contro
 control ticks, from tick 0) the sensor samples the true state of ``delay_s`` earlier (the
 initial state before that) plus fresh noise, and holds that sample until its next update.
 Seeded: the same spec and the same true states give the same measurements. Pure computation.
+
+A simulation samples at every control tick; the bench's plant process at every plant step
+(``bench.plant_rate_hz``), so there ``delay_s`` and ``rate_hz`` are rounded to plant steps.
 """
 
 from __future__ import annotations
@@ -38,10 +41,10 @@ class SensorSpec:
     noise_u_m_s: float = _f(0.0, "standard deviation of the noise on u", "m/s", min=0.0)
     noise_v_m_s: float = _f(0.0, "standard deviation of the noise on v", "m/s", min=0.0)
     noise_r_rad_s: float = _f(0.0, "standard deviation of the noise on r", "rad/s", min=0.0)
-    delay_s: float = _f(0.0, "measurement delay (rounded to whole control ticks)", "s",
-                        min=0.0, max=10.0)
+    delay_s: float = _f(0.0, "measurement delay (rounded to whole control ticks; on the bench "
+                        "to plant steps)", "s", min=0.0, max=10.0)
     rate_hz: float = _f(0.0, "sensor update rate (0: every control tick; rounded to a whole "
-                        "number of control ticks)", "Hz", min=0.0)
+                        "number of control ticks; on the bench of plant steps)", "Hz", min=0.0)
     seed: int = field(default=0, metadata={
         "doc": "seed of the noise (a campaign sets it per point)", "unit": "", "min": 0})
 

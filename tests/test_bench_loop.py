@@ -19,7 +19,7 @@ from hil.config.loader import Config, resolve
 from hil.controllers import diagnostics_of
 from hil.data.parquet_ticks import CONFIG_KEY, STATUS_KEY, read_parquet_ticks
 from hil.data.rundir import read_events, read_json, read_ticks, ticks_path
-from hil.tick import bench_row
+from hil.tick import MEASURED, bench_row
 
 
 @pytest.fixture(autouse=True)
@@ -63,6 +63,7 @@ def test_a_short_run_completes_with_every_tick_recorded(tmp_path: Path) -> None:
     layout = bench_row(["propeller", "rudder"], diagnostics_of("proposed"))
     columns, units, meta = read_parquet_ticks(tmp_path / "ticks.parquet")
     assert list(columns) == list(layout.names) and units == layout.units
+    assert not set(MEASURED) & set(columns)  # exact sensors: no measured state recorded
     assert units["speed_sp_rad_s"] == "rad/s" and units["rudder_latency_us"] == "us"
     assert meta[STATUS_KEY] == "completed"
     assert meta[CONFIG_KEY] == (tmp_path / "config.yaml").read_text()

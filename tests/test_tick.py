@@ -19,6 +19,7 @@ from hil.tick import (
     CLOCK,
     DISTURBANCE,
     FEEDBACK,
+    MEASURED,
     SIM_ROW,
     STATE,
     UNITS,
@@ -81,7 +82,9 @@ def test_the_simulation_row_records_every_output_with_its_unit_in_the_documented
     assert len(SIM_ROW) == len(CLOCK) + len(VEHICLE) + len(OUTPUT_FIELDS) + len(DISTURBANCE)
     assert set(SIM_ROW.units) == set(SIM_ROW.names) and set(UNITS) >= set(SIM_ROW.names)
     assert VEHICLE_STATE.names == VEHICLE == ("x", "y", "psi", "u", "v", "r")
-    assert STATE.names == ("t", *VEHICLE, *DISTURBANCE, *APPLIED)
+    assert STATE.names == ("t", *VEHICLE, *DISTURBANCE, *APPLIED, *MEASURED)
+    assert MEASURED == ("x_meas", "y_meas", "psi_meas", "u_meas", "v_meas", "r_meas")
+    assert all(STATE.units[f"{n}_meas"] == UNITS[n] for n in VEHICLE)
 
 
 def test_each_value_of_a_simulation_row_is_at_its_names_place() -> None:
@@ -105,7 +108,8 @@ def test_each_value_of_a_simulation_row_is_at_its_names_place() -> None:
 def test_each_value_of_a_state_record_is_at_its_names_place() -> None:
     record = array("d", bytes(8 * len(STATE)))
     pack_state(record, 1.5, tuple(_value(n) for n in VEHICLE),
-               tuple(_value(n) for n in DISTURBANCE), _value("tau_u"), _value("tau_r"))
+               tuple(_value(n) for n in DISTURBANCE), _value("tau_u"), _value("tau_r"),
+               tuple(_value(n) for n in MEASURED))
     assert {name: record[i] for name, i in STATE.index.items()} == (
         {"t": 1.5} | {n: _value(n) for n in STATE.names[1:]})
 
@@ -134,7 +138,28 @@ def test_the_bench_row_takes_the_applied_forces_from_the_plant_and_its_own_field
     assert {n: got[n] for n in BENCH_FIELDS} == bench
     assert math.isnan(got["propeller_latency_us"]) and got["rudder_latency_us"] == 812.0
     assert row.vehicle(record) == tuple(state[n] for n in VEHICLE)
+    assert row.sensed(record) == tuple(state[n] for n in MEASURED)
+    assert not set(MEASURED) & set(row.layout.names)  # exact sensors: no measured columns
     assert FEEDBACK.names == ("speed_rad_s", "angle_rad")
+
+
+def test_with_sensors_modelled_the_bench_row_records_the_measured_state_beside_the_true() -> None:
+    devices = ["propeller", "rudder"]
+    row = BenchRow(devices, DIAGNOSTICS, measured=True)
+    assert row.layout == bench_row(devices, DIAGNOSTICS, measured=True)
+    assert row.layout.names == SIM_ROW.names + MEASURED + ("d_u_hat", "chi_r") + (
+        BENCH_FIELDS + tuple(device_latency_column(n) for n in devices))
+    assert row.layout.units["psi_meas"] == "rad" and row.layout.units["u_meas"] == "m/s"
+    record = array("d", [100.0 + i for i in range(len(STATE))])
+    out = _output()
+    values = row.write(3, 0.03, record, out, 11.0, 12.0, 13.0, 14.0, 15.0)
+    got = {name: values[i] for name, i in row.layout.index.items()}
+    state = {name: record[i] for name, i in STATE.index.items()}
+    assert {n: got[n] for n in VEHICLE + DISTURBANCE + APPLIED + MEASURED} == {
+        n: state[n] for n in VEHICLE + DISTURBANCE + APPLIED + MEASURED}
+    assert (got["d_u_hat"], got["chi_r"]) == (out.d_u_hat, out.chi_r)
+    assert {n: got[n] for n in BENCH_FIELDS} == dict(zip(
+        BENCH_FIELDS, (11.0, 12.0, 13.0, 14.0, 15.0), strict=True))
 
 
 TICK_MODULES = ("hil/sim/loop.py", "hil/bench/plant_process.py",

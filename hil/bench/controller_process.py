@@ -6,7 +6,7 @@ threads), report ready, wait for the supervisor's ``go`` and its start time ``t0
 controller, then enable the drives and keep their links alive until ``t0``.
 
 Each tick, on the spinning :class:`~hil.realtime.clock.PeriodicClock`: read the plant state
-(seqlock),
+(seqlock; the controller steers on the measured state, :mod:`hil.bench.plant_process`),
 ``controller.step``, allocate (tau_u, tau_r) to a propeller speed and a rudder angle setpoint,
 exchange with each device due this tick (the rudder's in a worker thread, overlapping the
 propeller's: :mod:`hil.bench.exchange`), publish the reported speed and angle to the plant,
@@ -41,6 +41,7 @@ from hil.bench.layout import (
     BenchJob,
     ProcState,
     Stop,
+    sensors_modelled,
 )
 from hil.bench.safety import OverrunStorm, close_all, make_safe
 from hil.data.rundir import RunStatus
@@ -410,13 +411,14 @@ class ControlLoop:
         self.propeller = self.devices.get(PROPELLER)
         self.rudder = self.devices.get(RUDDER)
         self.divider = {name: settings.device_divider(name) for name in names}
-        self.row = BenchRow(names, diagnostics_of(self.controller_name))
+        self.row = BenchRow(names, diagnostics_of(self.controller_name),
+                            sensors_modelled(job.config))
         if len(self.row.layout) != job.shm.ring_width:
             raise ValueError(f"the ring's rows have {job.shm.ring_width} fields, the tick's "
                              f"{len(self.row.layout)}")
         self.st = array("d", bytes(8 * len(STATE)))
         self.fb = array("d", bytes(8 * len(FEEDBACK)))
-        self.i_surge = STATE.index["u"]
+        self.i_surge = STATE.index["u_meas"]  # the allocation's advance speed, as measured
         self.i_speed, self.i_angle = FEEDBACK.indices((SPEED_ACTUAL, ANGLE_ACTUAL))
         self.stats_every = max(1, int(settings.control_rate_hz))
         self.storm = OverrunStorm(settings.overrun_storm, settings.overrun_window_s)
@@ -431,7 +433,7 @@ class ControlLoop:
         self.last_seq, self.last_fresh, self.last_overruns = -1, 0.0, 0
         self.state_block.read_into(self.st)
         try:
-            self.controller.reset(0.0, self.row.vehicle(self.st))
+            self.controller.reset(0.0, self.row.sensed(self.st))
         except Exception as err:  # noqa: BLE001 - the controller's own failure, one sentence
             raise ControllerError(self.step_fault(self.controller_name, 0, 0.0, err)) from err
 
@@ -455,8 +457,9 @@ class ControlLoop:
         self.outbox.event("overrun_warning", message=message, missed_cycles=missed_total)
 
     def read_state(self) -> State | None:
-        """The plant's latest vehicle state (seqlock), or None after stopping the run when
-        the plant has not published a new one for ``bench.heartbeat_timeout_s``."""
+        """The plant's latest vehicle state as its sensors measured it (seqlock; the true
+        state stays in :attr:`st` for the row only), or None after stopping the run when the
+        plant has not published a new one for ``bench.heartbeat_timeout_s``."""
         now = time.monotonic()
         seq = self.state_block.read_into(self.st)
         if seq != self.last_seq:
@@ -465,7 +468,7 @@ class ControlLoop:
             self.stop(FAULTED, f"the plant process stopped publishing its state for "
                       f"{now - self.last_fresh:.2f} s", 4)
             return None
-        state: State = self.row.vehicle(self.st)
+        state: State = self.row.sensed(self.st)
         return state
 
     def control(self, tick: int, t: float, state: State) -> ControlOutput | None:

@@ -10,7 +10,7 @@ Four blocks (see ``docs/bench.md``); the fields of the records are the tick's na
 - ``words`` (:data:`WORDS`, one writer per word): start time, go/stop requests, process states,
   heartbeats, overrun counters;
 - ``ring`` (:class:`~hil.realtime.shm.RowRing`): one row of :func:`hil.tick.bench_row` per
-  control tick, from the controller to the supervisor's recorder.
+  control tick, from the controller to the supervisor's recorder (:func:`row_layout`).
 """
 
 from __future__ import annotations
@@ -20,10 +20,11 @@ from enum import IntEnum
 from typing import TYPE_CHECKING, Any
 
 from hil.bench.settings import BENCH_DEVICES, BenchSettings
-from hil.tick import ANGLE_ACTUAL, SPEED_ACTUAL
+from hil.tick import ANGLE_ACTUAL, SPEED_ACTUAL, bench_row
 
 if TYPE_CHECKING:
     from hil.config.loader import Config
+    from hil.tick import Layout
 
 PROPELLER, RUDDER = BENCH_DEVICES
 """Device names under ``devices:`` of the propeller drive (its signal ``speed_rad_s``) and the
@@ -84,3 +85,19 @@ class BenchJob:
     supervisor_pid: int
     faults: list[Any] = field(default_factory=list)
     """Validated :class:`hil.bench.faults.FaultSpec` list, applied by the controller."""
+
+
+def sensors_modelled(config: Config) -> bool:
+    """Whether ``plant.sensors`` models anything (noise, delay, a slower update): the plant
+    process then publishes the measured state apart and the rows record it."""
+    return not config.scenario.plant.sensors.exact
+
+
+def row_layout(config: Config) -> Layout:
+    """The layout of the bench's tick rows for ``config``: :func:`hil.tick.bench_row` of its
+    devices, its controller's diagnostics and, when :func:`sensors_modelled`, the measured
+    state."""
+    from hil.controllers import diagnostics_of
+
+    return bench_row(list(config.devices), diagnostics_of(config.scenario.controller.name),
+                     sensors_modelled(config))

@@ -4,7 +4,14 @@ At each of its deadlines (``bench.plant_rate_hz``, sleeping, never spinning) it 
 the vehicle up to the deadline's time with the forces held since the last one (several RK4
 steps when deadlines were missed, so plant time stays locked to wall time), publishes the
 state, then reads the devices' reported speed and angle and turns them into the thrust and yaw
-moment for the next interval (zero-order hold). It stops when the supervisor sets
+moment for the next interval (zero-order hold).
+
+The vehicle's navigation sensors live here too (:mod:`plant.sensors`, from ``plant.sensors``,
+the simulation's model): every plant step (missed ones included, so the delay and the update
+period stay in plant time whatever the host does) samples the true state, and the published
+record carries the measured state beside the true one (:data:`hil.tick.STATE`). The controller
+steers on the measured state and records the true one only; with exact sensors the measured
+state is the true state. It stops when the supervisor sets
 ``plant_stop``, on SIGTERM (its supervisor died), or when the state is no longer finite.
 """
 
@@ -39,6 +46,11 @@ GO_POLL_S = 0.001
 
 
 
+def _exact(step: int, state: State) -> State:
+    """The measurement of exact sensors: the true state."""
+    return state
+
+
 def plant_main(job: BenchJob, conn: Connection) -> None:
     """Entry point of the plant process."""
     terminated = enter_child(job.supervisor_pid)
@@ -68,6 +80,7 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
          words: WordBlock, terminated: list[int]) -> None:
     from plant.disturbances import build_disturbance
     from plant.model import Coefficients, rk4_step
+    from plant.sensors import Sensors
 
     scenario = job.config.scenario
     settings = job.settings
@@ -81,12 +94,16 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
         lock_memory=rt.lock_memory, timer_slack=True), who="plant")
 
     state = scenario.plant.initial.state()
+    sensors = (None if scenario.plant.sensors.exact
+               else Sensors(scenario.plant.sensors, dt, state))
+    measure = sensors.measure if sensors is not None else _exact
+    measured = measure(0, state)
     out = array("d", bytes(8 * len(STATE)))
     fb = array("d", bytes(8 * len(FEEDBACK)))
     i_speed, i_angle = FEEDBACK.indices((SPEED_ACTUAL, ANGLE_ACTUAL))
     i_u, i_v, i_r = VEHICLE_STATE.indices(("u", "v", "r"))
     d = disturbance(0.0, state[i_u], state[i_v], state[i_r])
-    pack_state(out, 0.0, state, d, 0.0, 0.0)
+    pack_state(out, 0.0, state, d, 0.0, 0.0, measured)
     state_block.write(out)
 
     u = words.u
@@ -109,8 +126,9 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
     last_cycle = 0
     reason = "stopped by the supervisor"
     while True:
-        for _ in range(clock.cycle - last_cycle):
+        for step in range(last_cycle + 1, clock.cycle + 1):
             state = rk4_step(coeffs, state, tau_u, tau_r, d, dt)
+            measured = measure(step, state)
         last_cycle = clock.cycle
         t = clock.cycle * dt
         injected = words.f[i_nonfinite]
@@ -119,7 +137,7 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
                                         for i, x in enumerate(state)))
         u_m_s = state[i_u]
         d = disturbance(t, u_m_s, state[i_v], state[i_r])
-        pack_state(out, t, state, d, tau_u, tau_r)
+        pack_state(out, t, state, d, tau_u, tau_r, measured)
         state_block.write(out)
         u[i_beat] += 1
         if not all(map(math.isfinite, state)):

@@ -18,11 +18,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hil.bench.layout import row_layout
 from hil.bench.settings import BenchSettings
 from hil.bench.supervisor import Outcome, Supervisor
 from hil.data.record import RunRecorder, make_run_dir, record_spec
 from hil.data.rundir import RunStatus
-from hil.tick import LATENESS, bench_row, device_latency_column
+from hil.tick import LATENESS, device_latency_column
 
 if TYPE_CHECKING:
     from hil.bench.dashboard import Dashboard
@@ -59,9 +60,8 @@ def run_bench(config: Config, options: RunOptions | None = None) -> int:
     else:
         run_dir = make_run_dir(RUNS_DIR, config.name)
     from hil.config.loader import to_yaml
-    from hil.controllers import diagnostics_of
 
-    layout = bench_row(list(config.devices), diagnostics_of(config.scenario.controller.name))
+    layout = row_layout(config)
     recorder = RunRecorder(run_dir, layout.names, background=True, units=layout.units,
                            csv=record_spec(config.sections).csv)
     recorder.write_config(to_yaml(config))

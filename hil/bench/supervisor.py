@@ -27,14 +27,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hil.bench.controller_process import controller_main
-from hil.bench.layout import WORDS, BenchJob, ProcState, ShmNames, Stop
+from hil.bench.layout import WORDS, BenchJob, ProcState, ShmNames, Stop, row_layout
 from hil.bench.plant_process import plant_main
 from hil.bench.safety import SAFE_TRIES
 from hil.bench.settings import BenchSettings
 from hil.data.record import RunRecorder
 from hil.data.rundir import RunStatus
 from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
-from hil.tick import FEEDBACK, LATENESS, STATE, bench_row, device_latency_column
+from hil.tick import FEEDBACK, LATENESS, STATE, device_latency_column
 
 if TYPE_CHECKING:
     from drivers.base import Device
@@ -57,9 +57,12 @@ REAP_TIMEOUT_S = 5.0
 """How long a child may take to exit once told to, before it is killed [s]."""
 
 KEPT = ("tick", "t", "x_e", "y_e", "psi_e", "e_psi", "u", "u_d", "r", "r_d", "tau_u_cmd",
-        "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r", "d_u_hat", "d_v_hat", "d_r_hat")
-"""Tick columns the metrics need (``controller.metrics``), kept in memory with every ``*_us``
-column; the others go only to ``ticks.parquet`` (a long 500 Hz run stays small in memory)."""
+        "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r", "d_u_hat", "d_v_hat", "d_r_hat",
+        "x", "y", "psi", "x_F", "y_F", "psi_F", "psi_d", "x_meas")
+"""Tick columns the metrics need (``controller.metrics``; the pose and the path point, for the
+true state's errors when the sensors are modelled: :func:`hil.data.rebuild.true_errors`),
+kept in memory with every ``*_us`` column; the others go only to ``ticks.parquet`` (a long
+500 Hz run stays small in memory)."""
 
 
 @dataclass
@@ -99,10 +102,7 @@ class Supervisor:
         self.faults = list(faults or [])
         self.on_snapshot = on_snapshot
         self.device_names = list(config.devices)
-        from hil.controllers import diagnostics_of
-
-        self.layout = bench_row(self.device_names,
-                                diagnostics_of(config.scenario.controller.name))
+        self.layout = row_layout(config)
         self.columns = self.layout.names
         self._i_tick, self._i_t = self.layout.indices(("tick", "t"))
         self.kept_columns = tuple(c for c in self.columns if c in KEPT or c.endswith("_us"))

@@ -1,4 +1,4 @@
-"""The semi-physical figures of a bench run: the paper's Figures 13-15 from ``ticks.csv``.
+"""The semi-physical figures of a bench run: the paper's Figures 13-15 from its tick table.
 
 - Figure 13: the desired path (the virtual target's trace ``x_F, y_F``) and the actual path.
 - Figure 14: the path-following errors (``x_e, y_e, psi_e``) and the velocity following
@@ -175,7 +175,7 @@ def figure_inputs(ticks: Ticks, limits: Mapping[str, float] | None = None) -> Fi
 
 
 def draw_bench_figures(run_dir: str | Path) -> list[Path]:
-    """Draw Figures 13-15 of the bench run in ``run_dir`` from its ``ticks.csv`` into PNGs
+    """Draw Figures 13-15 of the bench run in ``run_dir`` from its tick table into PNGs
     beside it; returns their paths (none when the run has no device columns or no ticks)."""
     run_dir = Path(run_dir)
     ticks = read_ticks(ticks_path(run_dir))

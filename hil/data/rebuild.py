@@ -27,18 +27,38 @@ from hil.data.rundir import (
 if TYPE_CHECKING:
     from hil.config.loader import Config
 
+MEASURED_X = "x_meas"
+"""A column that only a tick table with the measured state beside the true one has."""
+
 LOST = RunStatus.LOST
 LOST_REASON = ("the run ended without writing its metrics (its hil process was killed); "
                "rebuilt by hil report from the ticks on disk")
 
 
+def true_errors(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``columns`` (a tick table by name) with the path-frame errors x_e, y_e [m], e_psi and
+    psi_e [rad] of the true state (the recorded ones are the controller's, from the measured
+    state), relative to the same path point (x_F, y_F, psi_F) and desired heading psi_d."""
+    columns = dict(columns)
+    c, s = np.cos(columns["psi_F"]), np.sin(columns["psi_F"])
+    dx, dy = columns["x"] - columns["x_F"], columns["y"] - columns["y_F"]
+    columns["x_e"] = c * dx + s * dy
+    columns["y_e"] = -s * dx + c * dy
+    columns["e_psi"] = np.angle(np.exp(1j * (columns["psi"] - columns["psi_F"])))
+    columns["psi_e"] = np.angle(np.exp(1j * (columns["psi"] - columns["psi_d"])))
+    return columns
+
+
 def sim_metrics(scenario: Any, ticks: Mapping[str, np.ndarray]) -> dict[str, Any]:
     """Table 1's MSEs and the input extremes of the ticks ``ticks`` (columns by name) of a run
-    of ``scenario`` (:class:`hil.config.scenario.Scenario`); {} if the columns are missing."""
+    of ``scenario`` (:class:`hil.config.scenario.Scenario`), of the true state when the table
+    has the measured one beside it (:func:`true_errors`); {} if the columns are missing."""
     from controller.metrics import compute_metrics
 
     window = (scenario.metrics.window_start_s, scenario.metrics.window_end_s)
     try:
+        if MEASURED_X in ticks:
+            ticks = true_errors(ticks)
         return dict(compute_metrics(ticks, scenario.limits, window,
                                     1.0 / scenario.controller.rate_hz))
     except (KeyError, ValueError, IndexError):

@@ -20,7 +20,8 @@ if TYPE_CHECKING:
 TICKS_FILE = "ticks.csv"
 TICKS_PARQUET = "ticks.parquet"
 """The tick table of a run recorded with its units (:mod:`hil.data.parquet_ticks`; every
-simulation); ``ticks.csv`` is then an export (``hil export RUN_DIR --csv``)."""
+simulation and bench run); ``ticks.csv`` is then an export (``hil export RUN_DIR --csv``, or
+``record.csv: true``), and the only table of older bench runs."""
 EVENTS_FILE = "events.jsonl"
 METRICS_FILE = "metrics.json"
 CONFIG_FILE = "config.yaml"

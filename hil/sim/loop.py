@@ -27,6 +27,7 @@ from controller.base import ControlOutput
 from controller.metrics import MetricValue, compute_metrics
 from hil.config.scenario import Scenario
 from hil.controllers import build_controller, diagnostics_of, step_fault
+from hil.data.rebuild import true_errors
 from hil.data.rundir import RunStatus
 from hil.tick import MEASURED_ROW, SIM_ROW, VEHICLE_STATE, Layout, SimRow, output_head
 from plant.disturbances import Disturbance3, build_disturbance
@@ -197,23 +198,10 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
     result = SimResult(scenario, data, {}, status, elapsed, rows.layout.names,
                        rows.layout.units, fault)
     window = (scenario.metrics.window_start_s, scenario.metrics.window_end_s)
-    series = result if sensors is None else true_errors(result)
+    series = result if sensors is None else true_errors(
+        {name: result[name] for name in result.columns})
     result.metrics = {"controller": spec.name, "status": status, "ticks": result.ticks,
                       "duration_s": result.ticks * dt, "rate_hz": spec.rate_hz,
                       **({"reason": fault} if fault else {}),
                       **compute_metrics(series, scenario.limits, window, dt)}
     return result
-
-
-def true_errors(result: SimResult) -> dict[str, np.ndarray]:
-    """The columns of ``result`` with the path-frame errors x_e, y_e [m], e_psi and psi_e
-    [rad] of the true state (the recorded ones are the controller's, from the measured state),
-    relative to the same path point (x_F, y_F, psi_F) and desired heading psi_d."""
-    columns = {name: result[name] for name in result.columns}
-    c, s = np.cos(columns["psi_F"]), np.sin(columns["psi_F"])
-    dx, dy = columns["x"] - columns["x_F"], columns["y"] - columns["y_F"]
-    columns["x_e"] = c * dx + s * dy
-    columns["y_e"] = -s * dx + c * dy
-    columns["e_psi"] = np.angle(np.exp(1j * (columns["psi"] - columns["psi_F"])))
-    columns["psi_e"] = np.angle(np.exp(1j * (columns["psi"] - columns["psi_d"])))
-    return columns
