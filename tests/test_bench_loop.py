@@ -14,6 +14,7 @@ from bench_fakes import ENTRY_POINTS
 from conftest import RegisterEntryPoint
 
 from hil.bench.runner import RunOptions, run_bench
+from hil.cli import main
 from hil.config.checks import validate
 from hil.config.loader import Config, resolve
 from hil.controllers import diagnostics_of
@@ -68,6 +69,10 @@ def test_a_short_run_completes_with_every_tick_recorded(tmp_path: Path) -> None:
     assert meta[STATUS_KEY] == "completed"
     assert meta[CONFIG_KEY] == (tmp_path / "config.yaml").read_text()
     assert not (tmp_path / "ticks.csv").exists()   # an export (record.csv, hil export)
+    assert main(["export", str(tmp_path), "--csv"]) == 0
+    exported = read_ticks(tmp_path / "ticks.csv")
+    assert list(exported) == list(columns)
+    assert all(np.array_equal(exported[k], v, equal_nan=True) for k, v in columns.items())
     steps = np.diff(ticks["t"]) / 0.005  # on the deadline grid; an overrun skips whole periods
     assert np.allclose(steps, np.round(steps)) and steps.min() >= 1 - 1e-9
     # what the device reported is what was recorded: tick k reports the lag driven by the
