@@ -167,27 +167,18 @@ class ControlLoop:
     # -- start-up -------------------------------------------------------------------------
 
     def open_devices(self) -> None:
-        """Open every configured device, all at once (each open waits on its own link, or on
-        its emulator's start-up: one after the other, the waits added up); then check each in
-        the config's order. A failure raises the first device's error in that order, after
-        every open has ended; what did open is in ``self.devices``, which the caller closes."""
+        """Build every configured device's driver, all at once (an ``emu://`` one starts its
+        emulator process, ~1.5 s each: one after the other, those waits added up), then open
+        them one by one in the config's order, so that a device that fails to open stops the
+        start before any later one is connected or commanded. What was built is in
+        ``self.devices``, which the caller closes on a failure (with the emulators)."""
         from drivers.registry import open_device
 
         specs = self.job.config.devices
-
-        def open_one(name: str) -> Device:
-            spec = specs[name]
-            device = open_device(spec.url, name, spec.options, spec.emulator)
-            try:
-                device.open()
-            except BaseException:
-                device.close()   # frees what the failed open started (an emulator process)
-                raise
-            return device
-
         with ThreadPoolExecutor(max_workers=max(1, len(specs)),
-                                thread_name_prefix="hil-open") as pool:
-            futures = {name: pool.submit(open_one, name) for name in specs}
+                                thread_name_prefix="hil-build") as pool:
+            futures = {name: pool.submit(open_device, spec.url, name, spec.options,
+                                         spec.emulator) for name, spec in specs.items()}
         errors: list[BaseException] = []
         for name, future in futures.items():
             error = future.exception()
@@ -198,13 +189,13 @@ class ControlLoop:
         if errors:
             raise errors[0]
         for name, device in self.devices.items():
+            device.open()
             wanted = DEVICE_SIGNALS.get(name)
             if wanted is not None and wanted not in device.setpoint_signals:
                 raise DeviceError(f"{name} ({specs[name].url}) takes "
                                   f"{list(device.setpoint_signals)}, not the bench's '{wanted}'")
             self.outbox.event("device_opened", tick=0, t=0.0, device=name, url=device.url,
                               model=device.model)
-
 
     def beat(self) -> None:
         """Advance the controller's heartbeat: the supervisor sees this process alive while it
