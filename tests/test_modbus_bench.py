@@ -30,19 +30,22 @@ def _run(config: str, out: Path, *extra: str) -> subprocess.CompletedProcess[str
 
 @pytest.mark.timeout(150)
 @pytest.mark.parametrize("config", CONFIGS)
-def test_a_30_s_modbus_run_exits_0_complete_and_converging(config: str, tmp_path: Path
+def test_a_15_s_modbus_run_exits_0_complete_and_converging(config: str, tmp_path: Path
                                                            ) -> None:
+    """15 s (was 30 s: CI time; the S7 config's 30 s run shows the whole convergence). From
+    Section 5's pose ~11 m off the path the distance is measured at 1.35 m by t = 12 s and
+    0.49 m at 15 s (v90modbus_sm150, 2026-12-18), the bound is 0.2 x the start."""
     out = tmp_path / config
-    done = _run(config, out, "--duration", "30")
+    done = _run(config, out, "--duration", "15")
     assert done.returncode == 0, done.stderr
     data = read_ticks(ticks_path(out))
-    assert np.array_equal(data["tick"], np.arange(3000))
+    assert np.array_equal(data["tick"], np.arange(1500))
     metrics = read_json(out / "metrics.json")
     assert metrics["status"] == "completed" and metrics["rows_dropped"] == 0
     for name in ("propeller", "rudder"):
-        assert metrics["devices"][name]["requests"] >= 3000
+        assert metrics["devices"][name]["requests"] >= 1500
     distance = np.hypot(data["x_e"], data["y_e"])
-    assert distance[0] > 5.0 and np.max(distance[data["t"] >= 25.0]) < 0.2 * distance[0]
+    assert distance[0] > 5.0 and np.max(distance[data["t"] >= 12.0]) < 0.2 * distance[0]
     # the plant's thrust comes from the speed the drive reports over Modbus
     assert np.corrcoef(data["speed_rad_s"] ** 2, data["tau_u"])[0, 1] > 0.95
     # an RTU exchange is about half of the 10 ms tick (3.3 ms of wire time at 115200 baud plus
