@@ -143,6 +143,17 @@ class Device(ABC):
     #: the dataclass of the backend's options (``devices.NAME`` beside ``url``), built by
     #: :func:`drivers.schema.build`; None: the options are passed as the plain mapping
     Options: ClassVar[type[Any] | None] = None
+    #: a backend whose keys depend on the value of one of them (the kind of a Modbus map):
+    #: each case (in words) -> its options dataclass, the one :meth:`options_class` picks;
+    #: ``hil schema`` documents each
+    OPTIONS_BY: ClassVar[Mapping[str, type[Any]]] = {}
+
+    @classmethod
+    def options_class(cls, section: Mapping[str, Any], key: str) -> type[Any] | None:
+        """The dataclass the ``devices.NAME`` mapping ``section`` (at ``key``) is built into:
+        :attr:`Options`, unless the backend picks one of :attr:`OPTIONS_BY` by its value
+        (ConfigError on the key that decides); no I/O."""
+        return cls.Options
 
     @classmethod
     def from_url(cls, url: str, name: str, options: Any = None) -> Device:

@@ -195,9 +195,9 @@ def device_options(name: str, url: str, section: Mapping[str, Any]) -> DeviceOpt
 
 
 def _options(backend: type[Device], section: Mapping[str, Any], key: str) -> object:
-    """The backend's declared ``Options`` built from ``section``; a backend that declares none
-    (a test's fake) gets the mapping as it is."""
-    cls = backend.Options
+    """The backend's declared ``Options`` (or the variant its ``options_class`` picks) built
+    from ``section``; a backend that declares none (a test's fake) gets the mapping as it is."""
+    cls = backend.options_class(section, key)
     return dict(section) if cls is None else build(cls, section, key)
 
 

@@ -15,9 +15,11 @@ A dataclass may list keys that moved in a class attribute ``MOVED = {"old": "new
 giving one is refused with a sentence naming the new place. Types understood: bool,
 int, float (an int or a numeric string such as ``1e-3`` is accepted; never NaN or infinite),
 str, ``Literal``, ``X | None``, ``tuple[...]``, ``list[X]``, ``dict[str, X]``, nested
-dataclasses and ``Any``. Every mistake is a :class:`~drivers.errors.ConfigError` naming the
-dotted key path; a ``ConfigError`` a ``__post_init__`` raises names its key relative to the
-dataclass (the builder prefixes the path).
+dataclasses, a tagged union of dataclasses (``A | B``, each with a ``Literal`` field of one
+name, such as ``model``, whose value picks the member) and ``Any``. Every mistake is a
+:class:`~drivers.errors.ConfigError` naming the dotted key path; a ``ConfigError`` a
+``__post_init__`` raises names its key relative to the dataclass (the builder prefixes the
+path).
 """
 
 from __future__ import annotations
@@ -128,11 +130,21 @@ def reference(cls: type, path: str = "", derived: Mapping[str, str] | None = Non
             rows.append((key, "a mapping", None, doc))
             rows += reference(nested, key, field.metadata.get("derived"))
             continue
-        item = _dataclass_of(typing.get_args(tp)[1]) if (
+        value_tp = typing.get_args(tp)[1] if (
             typing.get_origin(tp) is dict and len(typing.get_args(tp)) == 2) else None
+        item = _dataclass_of(value_tp)
         if item is not None:
             rows.append((key, "a mapping", None, f"{doc}; each entry NAME:"))
             rows += reference(item, f"{key}.NAME")
+            continue
+        tagged = tagged_union(value_tp)
+        if tagged is not None:
+            tag, members = tagged
+            rows.append((key, "a mapping", None, f"{doc}; each entry NAME, by its {tag}:"))
+            for value, member in members:
+                rows.append((f"{key}.NAME", f"a mapping with {tag}: {value!r}", None,
+                             first_line(member)))
+                rows += reference(member, f"{key}.NAME")
             continue
         if field.default is not dataclasses.MISSING:
             default = dump(field.default)
@@ -142,6 +154,12 @@ def reference(cls: type, path: str = "", derived: Mapping[str, str] | None = Non
             default = "(required)"
         rows.append((key, describe(tp, field.metadata), default, doc))
     return rows
+
+
+def first_line(cls: type) -> str:
+    """The first line of the docstring of ``cls`` (empty without one)."""
+    doc = (cls.__doc__ or "").strip().splitlines()
+    return doc[0] if doc else ""
 
 
 def _dataclass_of(tp: Any) -> type | None:
@@ -189,6 +207,9 @@ def _convert(tp: Any, value: Any, key: str, meta: Mapping[str, Any]) -> Any:
         if value is None and type(None) in args:
             return None
         options = [a for a in args if a is not type(None)]
+        tagged = tagged_union(tp)
+        if tagged is not None and isinstance(value, Mapping):
+            return _convert_tagged(tagged, value, key)
         errors = []
         for option in options:
             try:
@@ -239,6 +260,36 @@ def _convert(tp: Any, value: Any, key: str, meta: Mapping[str, Any]) -> Any:
     else:
         return value
     raise ConfigError(key, describe(tp, meta), value)
+
+
+def tagged_union(tp: Any) -> tuple[str, list[tuple[Any, type]]] | None:
+    """For a union of dataclasses told apart by one field whose type is a ``Literal`` in each
+    (the tag, such as ``model``): its name and the (tag value, dataclass) pairs; else None."""
+    if typing.get_origin(tp) not in (Union, types.UnionType):
+        return None
+    options = [a for a in typing.get_args(tp) if a is not type(None)]
+    if len(options) < 2 or not all(dataclasses.is_dataclass(o) and isinstance(o, type)
+                                   for o in options):
+        return None
+    for name in fields_of(options[0]):
+        if not all(name in fields_of(o) for o in options):
+            continue
+        tags = [(value, o) for o in options if typing.get_origin(type_of(o, name)) is Literal
+                for value in typing.get_args(type_of(o, name))]
+        if all(typing.get_origin(type_of(o, name)) is Literal for o in options):
+            return name, tags
+    return None
+
+
+def _convert_tagged(tagged: tuple[str, list[tuple[Any, type]]], value: Mapping[str, Any],
+                    key: str) -> Any:
+    """``value`` built into the member of a tagged union its tag names."""
+    name, tags = tagged
+    tag = value.get(name)
+    for candidate, cls in tags:
+        if type(candidate) is type(tag) and candidate == tag:
+            return build(cls, value, key)
+    raise ConfigError(_join(key, name), "one of " + ", ".join(repr(t) for t, _ in tags), tag)
 
 
 def _convert_sequence(tp: Any, value: Any, key: str) -> Any:

@@ -18,12 +18,11 @@ and feedback is unwrapped around the centre so a reading across the seam stays c
 from __future__ import annotations
 
 import errno
-import math
 import os
 import select
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 from urllib.parse import parse_qsl
 
@@ -57,6 +56,7 @@ from drivers.feetech.memory import (
     VOLTAGE_UNIT_V,
 )
 from drivers.feetech.protocol import ChecksumError, ServoError, WrongIdError
+from drivers.limits import ServoMounting
 from drivers.schema import field_doc, options_of
 from drivers.wire import LineUse
 
@@ -92,26 +92,10 @@ class ReplyTimeoutError(DeviceTimeoutError):
 
 
 @dataclass(frozen=True)
-class SmsLimits:
-    """What the driver enforces on the angle setpoint before it reaches the wire."""
+class SmsOptions(ServoMounting):
+    """The options of a Feetech SMS servo (``devices.NAME`` beside ``url``): its mounting
+    (:class:`~drivers.limits.ServoMounting`) and these."""
 
-    angle_rad: float = field_doc(0.61, "+- rudder travel (35 deg); also the allocation's rudder "
-                                 "angle limit", "rad", above=0.0, max=math.pi - 1e-9)
-    rate_rad_s: float = field_doc(2.0, "slew-rate limit of the setpoint", "rad/s", above=0.0,
-                                  max=1e3)
-
-
-@dataclass(frozen=True)
-class SmsOptions:
-    """The options of a Feetech SMS servo (``devices.NAME`` beside ``url``)."""
-
-    zero_offset_rad: float = field_doc(
-        0.0, "servo angle (from encoder count 2048) at rudder centre", "rad", min=-math.pi,
-        max=math.pi)
-    direction: int = field_doc(1, "rudder angle sign against servo angle", "",
-                               choices=(1, -1))
-    limits: SmsLimits = field(default_factory=SmsLimits, metadata={
-        "doc": "setpoint limits enforced before the wire"})
     retries: int = field_doc(1, "retries of a missing or bad reply within one exchange", "",
                              min=0, max=10)
     timeout_margin_s: float = field_doc(0.005, "added to the computed reply time", "s",
@@ -185,14 +169,6 @@ def parse_config(url: str, name: str, options: SmsOptions | Mapping[str, Any] | 
         rate_limit_rad_s=opts.limits.rate_rad_s, retries=opts.retries,
         timeout_margin_s=opts.timeout_margin_s, byte_order=opts.byte_order,
         torque_on_open=opts.torque_on_open, model_number=opts.model_number, echo=opts.echo)
-    travel = angle / RAD_PER_COUNT
-    low, high = config.centre_counts - travel, config.centre_counts + travel
-    if low < 0 or high > COUNTS_PER_TURN - 1:
-        raise ConfigError(
-            f"devices.{name}.zero_offset_rad",
-            "an offset whose rudder travel (centre +- limits.angle_rad) stays inside one "
-            "turn of the encoder, counts 0..4095: move the 0/4095 seam with the servo's "
-            "position offset (address 31) instead", config.zero_offset_rad)
     return config
 
 

@@ -14,7 +14,6 @@ byte order and the echo are the driver's (:data:`SmsServoEmulator.DERIVED`).
 from __future__ import annotations
 
 import contextlib
-import math
 import multiprocessing
 import os
 import select
@@ -42,13 +41,14 @@ from drivers.feetech.memory import (
     writable,
 )
 from drivers.feetech.protocol import Instruction, Packet, ServoError
-from drivers.feetech.servo_model import ServoModel, ServoParams
+from drivers.feetech.servo_model import ServoModelOptions
 from drivers.schema import field_doc, options_of
 
 
 @dataclass(frozen=True)
-class SmsEmulatorOptions:
-    """The pty servo model behind ``emu://sm150`` (the ``emulator:`` mapping)."""
+class SmsEmulatorOptions(ServoModelOptions):
+    """The pty servo model behind ``emu://sm150`` (the ``emulator:`` mapping): the servo's
+    mechanics (:class:`~drivers.feetech.servo_model.ServoModelOptions`) and these."""
 
     id: int = field_doc(1, "servo id", "", min=0, max=253)
     baud: int = field_doc(115_200, "baud rate whose wire time is emulated", "baud",
@@ -57,24 +57,8 @@ class SmsEmulatorOptions:
                                        "min_return_delay_us)", "us", min=0.0, max=508.0)
     min_return_delay_us: float = field_doc(20.0, "what a return delay of 0 costs", "us",
                                            min=0.0, max=1e4)
-    slew_rate_rad_s: float = field_doc(4.0, "top speed of the output shaft", "rad/s",
-                                       above=0.0, max=1e3)
-    acceleration_rad_s2: float = field_doc(60.0, "acceleration limit", "rad/s^2", above=0.0,
-                                           max=1e6)
     response_level: int = field_doc(1, "0: answer READ and PING only; 1: answer every request",
                                     "", min=0, max=1)
-    deadband_counts: int = field_doc(1, "position error the servo does not correct", "counts",
-                                     min=0, max=255)
-    initial_position_rad: float = field_doc(0.0, "shaft angle at start, from the encoder "
-                                            "centre", "rad", min=-math.pi, max=math.pi)
-    hinge_moment: bool = field_doc(False, "add the hinge moment set by set_hinge_moment to the "
-                                   "load")
-    stall_torque_nm: float = field_doc(14.7, "torque at 100 % load (SM150: 150 kg cm)", "N m",
-                                       above=0.0, max=1e3)
-    viscous_nm_s: float = field_doc(0.3, "viscous friction of the gear train", "N m s/rad",
-                                    min=0.0, max=1e3)
-    voltage_v: float = field_doc(12.0, "supply voltage", "V", min=0.0, max=100.0)
-    temperature_c: float = field_doc(30.0, "motor temperature", "C", min=-50.0, max=200.0)
     model_number: int = field_doc(REGISTERS["model_number"].default, "value at address 3-4",
                                   "", min=0, max=65535)
     byte_order: Literal["little", "big"] = field_doc("little", "'little' (SMS/STS) or 'big' "
@@ -139,10 +123,7 @@ class SmsServoEmulator:
         self._eeprom = bytes(mem[:EEPROM_END])  # what survives a restart
         self._factory = bytes(mem[:EEPROM_END])
 
-        self._model = ServoModel(
-            ServoParams(opt["slew_rate_rad_s"], opt["acceleration_rad_s2"],
-                        opt["stall_torque_nm"], opt["viscous_nm_s"], bool(opt["hinge_moment"])),
-            CENTRE_COUNTS + opt["initial_position_rad"] / RAD_PER_COUNT, time.monotonic())
+        self._model = checked.servo_model(time.monotonic())
         self._set("goal_position", round(self._model.pos))
         self._pending: tuple[int, bytes] | None = None  # REG WRITE waiting for ACTION
         self._wire_free = 0.0

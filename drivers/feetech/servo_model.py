@@ -15,7 +15,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from drivers.feetech.memory import ACCELERATION_UNIT, COUNTS_PER_TURN, RAD_PER_COUNT
+from drivers.feetech.memory import (
+    ACCELERATION_UNIT,
+    CENTRE_COUNTS,
+    COUNTS_PER_TURN,
+    RAD_PER_COUNT,
+)
+from drivers.schema import field_doc
 
 STEP_S = 0.0005
 """Integration step of the motion [s]."""
@@ -30,6 +36,35 @@ class ServoParams:
     stall_torque_nm: float = 14.7
     viscous_nm_s: float = 0.3
     hinge_moment: bool = False
+
+
+@dataclass(frozen=True)
+class ServoModelOptions:
+    """The servo model's ``emulator:`` keys, declared once for every front end that hosts it
+    (``emu://sm150`` over SMS, ``emu://sm150-modbus`` over Modbus)."""
+
+    slew_rate_rad_s: float = field_doc(4.0, "top speed of the output shaft", "rad/s",
+                                       above=0.0, max=1e3)
+    acceleration_rad_s2: float = field_doc(60.0, "acceleration limit", "rad/s^2", above=0.0,
+                                           max=1e6)
+    deadband_counts: int = field_doc(1, "position error the servo does not correct", "counts",
+                                     min=0, max=255)
+    initial_position_rad: float = field_doc(0.0, "shaft angle at start, from the encoder "
+                                            "centre", "rad", min=-math.pi, max=math.pi)
+    hinge_moment: bool = field_doc(False, "add the hinge moment set by set_hinge_moment to the "
+                                   "load")
+    stall_torque_nm: float = field_doc(14.7, "torque at 100 % load (SM150: 150 kg cm)", "N m",
+                                       above=0.0, max=1e4)
+    viscous_nm_s: float = field_doc(0.3, "viscous friction of the gear train", "N m s/rad",
+                                    min=0.0, max=1e3)
+    voltage_v: float = field_doc(12.0, "supply voltage", "V", min=0.0, max=100.0)
+    temperature_c: float = field_doc(30.0, "motor temperature", "C", min=-50.0, max=200.0)
+
+    def servo_model(self, t: float) -> ServoModel:
+        """A new servo model with these mechanics, at its initial position at time ``t`` [s]."""
+        params = ServoParams(self.slew_rate_rad_s, self.acceleration_rad_s2,
+                             self.stall_torque_nm, self.viscous_nm_s, self.hinge_moment)
+        return ServoModel(params, CENTRE_COUNTS + self.initial_position_rad / RAD_PER_COUNT, t)
 
 
 class ServoModel:

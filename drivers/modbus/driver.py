@@ -7,21 +7,12 @@ URLs::
     modbus+rtu://socket://HOST:PORT?unit=1      # any pyserial URL after the scheme
     modbus+tcp://HOST[:PORT]?unit=1             # port 502 by default
 
-Options (the ``devices.NAME`` mapping): ``map`` (a shipped map's name, ``v90_pti``,
-``s7_mb_server``, ``smsmb``, or a map in YAML form: :mod:`drivers.modbus.regmap`),
-``timeout_s`` (bound of one exchange, default 0.05), ``retries`` (attempts after a missing,
-corrupt or busy reply within that bound, default 1; on RTU an attempt waits the frames' wire
-time, the turnaround and ``reply_margin_s``, default 0.02), ``turnaround_s`` (the device's response
-delay per request, for the wire-time check of ``hil check``, default 0.0002: set your
-device's), and per kind:
-
-- drive: ``limits: {max_speed_rad_s, max_accel_rad_s2}``, ``reference_speed_rad_s`` (p2000,
-  which NSOLL_A's 0x4000 means; default 314.16), ``heartbeat: {timeout_s}`` (maps with a
-  ``plc_heartbeat``), ``telegram_monitoring_s`` (what p2040 is set to on the drive: the
-  driver refuses a tick slower than half of it);
-- servo: ``zero_offset_rad``, ``direction``, ``limits: {angle_rad, rate_rad_s}``,
-  ``torque_on_open`` (default true: hold the present angle with torque on after ``open``;
-  accepted by drives too, where it changes nothing, so ``hil probe`` can pass it to any).
+Options (the ``devices.NAME`` mapping): :class:`ModbusDriveOptions` for a map of kind
+``drive``, :class:`ModbusServoOptions` for a servo's (:meth:`ModbusDevice.options_class`
+picks by ``map``: a shipped map's name, ``v90_pti``, ``s7_mb_server``, ``smsmb``, or a map in
+YAML form, :mod:`drivers.modbus.regmap`); their fields say their units, bounds and defaults.
+``torque_on_open`` is accepted by drives too, where it changes nothing, so ``hil probe`` can
+pass it to any.
 
 :meth:`open` reads every block of the map before writing anything: no answer is "no device
 at unit N" (check unit, baud, parity, wiring), an illegal-address exception is a map that does
@@ -34,6 +25,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 from urllib.parse import parse_qsl, urlsplit
 
@@ -50,19 +42,17 @@ from drivers.errors import (
     HeartbeatLostError,
     ProtocolError,
 )
+from drivers.limits import DriveLimits, ServoMounting
 from drivers.modbus import bus as mb
 from drivers.modbus.maps import load_map
 from drivers.modbus.regmap import Block, RegisterMap
 from drivers.s7 import profidrive as pd
-from drivers.s7.config import flag, integer, mapping, number, only_keys
+from drivers.s7.v90 import RATED_SPEED_RAD_S
+from drivers.schema import field_doc, options_of
 from drivers.wire import LineUse
 
 RTU_FORM = "modbus+rtu://PORT?baud=B&unit=U[&parity=N|E|O&stopbits=1|2]"
 TCP_FORM = "modbus+tcp://HOST[:PORT]?unit=U"
-COMMON_OPTIONS = ("url", "emulator", "map", "timeout_s", "retries", "turnaround_s",
-                  "reply_margin_s", "torque_on_open")
-DRIVE_OPTIONS = ("limits", "reference_speed_rad_s", "heartbeat", "telegram_monitoring_s")
-SERVO_OPTIONS = ("zero_offset_rad", "direction", "limits")
 OPEN_TIMEOUT_S = 0.5
 """Bound of each check ``open`` makes (reads only), whatever the tick's timeout [s]."""
 RTU_GAP_CHARS = 3.5
@@ -70,6 +60,68 @@ RTU_GAP_CHARS = 3.5
 CENTRE_COUNTS = 2048
 RAD_PER_COUNT = 2.0 * math.pi / 4096
 HEARTBEAT_MASK = 0x7FFF
+
+
+MAP_WORDS = "the device's register map: v90_pti, s7_mb_server, smsmb or a mapping (docs/modbus.md)"
+
+
+@dataclass(frozen=True)
+class ModbusOptions:
+    """What the options of every Modbus device share (``devices.NAME`` beside ``url``)."""
+
+    map: str | dict[str, Any] = field(kw_only=True, metadata={
+        "doc": "a shipped map's name (v90_pti, s7_mb_server, smsmb) or a map in YAML form "
+        "(docs/modbus.md); its kind (drive or servo) decides the other keys"})
+    timeout_s: float = field_doc(0.05, "bound of one exchange", "s", above=0.0, max=60.0)
+    retries: int = field_doc(1, "attempts after a missing, corrupt or busy reply within that "
+                             "bound", "", min=0, max=10)
+    turnaround_s: float = field_doc(0.0002, "the device's response delay per request, for the "
+                                    "wire-time check of hil check: set your device's", "s",
+                                    min=0.0, max=1.0)
+    reply_margin_s: float = field_doc(0.02, "on RTU an attempt waits the frames' wire time, "
+                                      "the turnaround and this margin", "s", min=0.0, max=10.0)
+    torque_on_open: bool = field_doc(True, "a servo holds its present angle with torque on "
+                                     "after open (hil probe opens with it off; a drive "
+                                     "ignores it)")
+
+
+@dataclass(frozen=True)
+class ModbusHeartbeat:
+    """The PLC heartbeat's supervision (maps with a ``plc_heartbeat``)."""
+
+    timeout_s: float = field_doc(0.5, "the PLC's heartbeat unchanged this long: the link is "
+                                 "dead (at open: the PLC program is not running)", "s",
+                                 above=0.0, max=3600.0)
+
+
+@dataclass(frozen=True)
+class ModbusDriveOptions(ModbusOptions):
+    """The options of a Modbus drive (a map of kind ``drive``: v90_pti, s7_mb_server)."""
+
+    limits: DriveLimits = field(default_factory=DriveLimits, metadata={
+        "doc": "setpoint limits enforced before the wire"})
+    reference_speed_rad_s: float = field_doc(
+        RATED_SPEED_RAD_S, "the drive's p2000, which NSOLL_A's 0x4000 means", "rad/s",
+        above=0.0, max=1e4)
+    heartbeat: ModbusHeartbeat = field(default_factory=ModbusHeartbeat, metadata={
+        "doc": "the PLC heartbeat's supervision (maps with a plc_heartbeat)"})
+    telegram_monitoring_s: float | None = field_doc(
+        None, "what p2040 is set to on the drive: the exchange bound times the attempts must "
+        "stay below it, and a tick slower than half of it is refused (null: not checked)",
+        "s", above=0.0, max=655.0)
+
+    def __post_init__(self) -> None:
+        monitoring = self.telegram_monitoring_s
+        if monitoring is not None and self.timeout_s * (self.retries + 1) >= monitoring:
+            raise ConfigError("timeout_s", "an exchange bound (times the attempts) shorter "
+                              f"than telegram_monitoring_s ({monitoring:g} s, the drive's "
+                              "p2040): a slow exchange would trip the drive", self.timeout_s)
+
+
+@dataclass(frozen=True)
+class ModbusServoOptions(ModbusOptions, ServoMounting):
+    """The options of a Modbus servo (a map of kind ``servo``: smsmb): its mounting
+    (:class:`~drivers.limits.ServoMounting`) and the common ones."""
 
 
 def parse_url(url: str, key: str) -> tuple[mb.LineSettings, int]:
@@ -128,6 +180,9 @@ class ModbusDevice(Device):
     #: ``hil probe`` opens with these: a servo's torque is left as found (a drive is never
     #: enabled at open, and its close writes OFF1 only after this session commanded it)
     passive_options: ClassVar[Mapping[str, Any]] = {"torque_on_open": False}
+    Options: ClassVar[type[Any] | None] = ModbusOptions
+    OPTIONS_BY: ClassVar[Mapping[str, type[Any]]] = {
+        "a map of kind drive": ModbusDriveOptions, "a map of kind servo": ModbusServoOptions}
 
     def __init__(self, url: str, name: str, *, line: mb.LineSettings, unit: int,
                  regmap: RegisterMap, timeout_s: float, retries: int, turnaround_s: float,
@@ -139,32 +194,43 @@ class ModbusDevice(Device):
         self._bus: mb.ModbusBus | None = None
 
     @classmethod
-    def from_url(cls, url: str, name: str, options: Mapping[str, Any] | None = None
-                 ) -> ModbusDevice:
-        """Parse the URL and options (no I/O); a ModbusDrive or ModbusServo by map kind."""
-        key = f"devices.{name}"
-        opts = mapping(options, key)
-        line, unit = parse_url(url, f"{key}.url")
-        if "map" not in opts:
-            raise ConfigError(f"{key}.map", "the device's register map: v90_pti, "
-                              "s7_mb_server, smsmb or a mapping (docs/modbus.md)")
-        regmap = load_map(opts["map"], f"{key}.map")
-        target: type[ModbusDevice] = ModbusDrive if regmap.kind == "drive" else ModbusServo
-        only_keys(opts, (*COMMON_OPTIONS, *target.OPTIONS), key)
-        common = {
-            "line": line, "unit": unit, "regmap": regmap,
-            "timeout_s": number(opts, "timeout_s", key, 0.05, low=0, high=60, low_open=True),
-            "retries": integer(opts, "retries", key, 1, low=0, high=10),
-            "turnaround_s": number(opts, "turnaround_s", key, 0.0002, low=0, high=1),
-            "reply_margin_s": number(opts, "reply_margin_s", key, 0.02, low=0, high=10),
-        }
-        return target.build(url, name, opts, key, common)
-
-    OPTIONS: ClassVar[tuple[str, ...]] = ()
+    def options_class(cls, section: Mapping[str, Any], key: str) -> type[ModbusOptions]:
+        """:class:`ModbusDriveOptions` or :class:`ModbusServoOptions`, by the kind of the
+        section's ``map`` (ConfigError on ``key.map``; no I/O)."""
+        if not isinstance(section, Mapping):
+            return ModbusDriveOptions   # which the builder refuses as not a mapping
+        if "map" not in section:
+            raise ConfigError(f"{key}.map", MAP_WORDS)
+        kind = load_map(section["map"], f"{key}.map").kind
+        return ModbusDriveOptions if kind == "drive" else ModbusServoOptions
 
     @classmethod
-    def build(cls, url: str, name: str, opts: Mapping[str, Any], key: str,
-              common: dict[str, Any]) -> ModbusDevice:
+    def from_url(cls, url: str, name: str,
+                 options: ModbusOptions | Mapping[str, Any] | None = None) -> ModbusDevice:
+        """Parse the URL and options (a :class:`ModbusDriveOptions` or
+        :class:`ModbusServoOptions`, or the ``devices.NAME`` mapping, built into the one its
+        map's kind needs); a ModbusDrive or ModbusServo by map kind; no I/O."""
+        key = f"devices.{name}"
+        opts: ModbusOptions = options if isinstance(options, ModbusOptions) else options_of(
+            cls.options_class(options or {}, key), options, key, ignore=("url", "emulator"))
+        line, unit = parse_url(url, f"{key}.url")
+        regmap = load_map(opts.map, f"{key}.map")
+        target = cls._kind_class(regmap)
+        if not isinstance(opts, target.Options or ()):
+            raise ConfigError(f"{key}.map", f"a map of the kind these options are for "
+                              f"({type(opts).__name__})", regmap.kind)
+        common = {"line": line, "unit": unit, "regmap": regmap,
+                  "timeout_s": opts.timeout_s, "retries": opts.retries,
+                  "turnaround_s": opts.turnaround_s,
+                  "reply_margin_s": opts.reply_margin_s}
+        return target.build(url, name, opts, common)
+
+    @staticmethod
+    def _kind_class(regmap: RegisterMap) -> type[ModbusDevice]:
+        return ModbusDrive if regmap.kind == "drive" else ModbusServo
+
+    @classmethod
+    def build(cls, url: str, name: str, opts: Any, common: dict[str, Any]) -> ModbusDevice:
         """The subclass's own options on top of the ``common`` ones."""
         raise NotImplementedError
 
@@ -309,7 +375,7 @@ class ModbusDrive(Telegram1Control, ModbusDevice, Drive):
     model = "v90"
     setpoint_signals = ("speed_rad_s",)
     feedback_signals = ("speed_rad_s", "status_word", "operation_enabled", "fault")
-    OPTIONS = DRIVE_OPTIONS
+    Options = ModbusDriveOptions
 
     def __init__(self, url: str, name: str, *, max_speed_rad_s: float,
                  max_accel_rad_s2: float | None, heartbeat_timeout_s: float,
@@ -330,34 +396,12 @@ class ModbusDrive(Telegram1Control, ModbusDevice, Drive):
         self._commanded = False
 
     @classmethod
-    def build(cls, url: str, name: str, opts: Mapping[str, Any], key: str,
-              common: dict[str, Any]) -> ModbusDevice:
-        limits = mapping(opts.get("limits"), f"{key}.limits")
-        only_keys(limits, ("max_speed_rad_s", "max_accel_rad_s2"), f"{key}.limits")
-        heartbeat = mapping(opts.get("heartbeat"), f"{key}.heartbeat")
-        only_keys(heartbeat, ("timeout_s",), f"{key}.heartbeat")
-        reference = number(opts, "reference_speed_rad_s", key, 3000 * math.pi / 30, low=0,
-                           high=1e4, low_open=True)
-        common["regmap"] = common["regmap"].with_reference(reference)
-        monitoring = opts.get("telegram_monitoring_s")
-        if monitoring is not None:
-            monitoring = number(opts, "telegram_monitoring_s", key, 0.1, low=0, high=655,
-                                low_open=True)
-            if common["timeout_s"] * (common["retries"] + 1) >= monitoring:
-                raise ConfigError(f"{key}.timeout_s", "an exchange bound (times the attempts) "
-                                  f"shorter than telegram_monitoring_s ({monitoring:g} s, the "
-                                  "drive's p2040): a slow exchange would trip the drive",
-                                  common["timeout_s"])
-        accel = limits.get("max_accel_rad_s2", 1000.0)
-        return cls(url, name,
-                   max_speed_rad_s=number(limits, "max_speed_rad_s", f"{key}.limits",
-                                          3000 * math.pi / 30, low=0, high=1e4, low_open=True),
-                   max_accel_rad_s2=None if accel is None else number(
-                       limits, "max_accel_rad_s2", f"{key}.limits", 1000.0, low=0, high=1e7,
-                       low_open=True),
-                   heartbeat_timeout_s=number(heartbeat, "timeout_s", f"{key}.heartbeat", 0.5,
-                                              low=0, high=3600, low_open=True),
-                   telegram_monitoring_s=monitoring, **common)
+    def build(cls, url: str, name: str, opts: Any, common: dict[str, Any]) -> ModbusDevice:
+        common["regmap"] = common["regmap"].with_reference(opts.reference_speed_rad_s)
+        return cls(url, name, max_speed_rad_s=opts.limits.max_speed_rad_s,
+                   max_accel_rad_s2=opts.limits.max_accel_rad_s2,
+                   heartbeat_timeout_s=opts.heartbeat.timeout_s,
+                   telegram_monitoring_s=opts.telegram_monitoring_s, **common)
 
     def _command(self, control_word: int, timeout: float | None = None) -> dict[str, float]:
         self._cmd["control_word"] = float(control_word)
@@ -461,7 +505,7 @@ class ModbusServo(ModbusDevice, Servo):
     model = "sm150"
     setpoint_signals = ("angle_rad",)
     feedback_signals = ("angle_rad", "speed_rad_s", "error_bits")
-    OPTIONS = SERVO_OPTIONS
+    Options = ModbusServoOptions
 
     def __init__(self, url: str, name: str, *, zero_offset_rad: float, direction: int,
                  angle_limit_rad: float, rate_limit_rad_s: float, torque_on_open: bool,
@@ -475,26 +519,11 @@ class ModbusServo(ModbusDevice, Servo):
         self._last_t = time.monotonic()
 
     @classmethod
-    def build(cls, url: str, name: str, opts: Mapping[str, Any], key: str,
-              common: dict[str, Any]) -> ModbusDevice:
-        limits = mapping(opts.get("limits"), f"{key}.limits")
-        only_keys(limits, ("angle_rad", "rate_rad_s"), f"{key}.limits")
-        direction = opts.get("direction", 1)
-        if direction not in (1, -1) or isinstance(direction, bool):
-            raise ConfigError(f"{key}.direction", "+1 or -1", direction)
-        angle = number(limits, "angle_rad", f"{key}.limits", 0.61, low=0, high=3.0,
-                       low_open=True)
-        offset = number(opts, "zero_offset_rad", key, 0.0, low=-math.pi, high=math.pi)
-        centre = CENTRE_COUNTS + offset / RAD_PER_COUNT
-        travel = angle / RAD_PER_COUNT
-        if centre - travel < 0 or centre + travel > 4095:
-            raise ConfigError(f"{key}.zero_offset_rad", "an offset whose rudder travel (centre "
-                              "+- limits.angle_rad) stays inside counts 0..4095", offset)
-        return cls(url, name, zero_offset_rad=offset, direction=int(direction),
-                   angle_limit_rad=angle,
-                   rate_limit_rad_s=number(limits, "rate_rad_s", f"{key}.limits", 2.0, low=0,
-                                           high=100, low_open=True),
-                   torque_on_open=flag(opts, "torque_on_open", key, True), **common)
+    def build(cls, url: str, name: str, opts: Any, common: dict[str, Any]) -> ModbusDevice:
+        return cls(url, name, zero_offset_rad=opts.zero_offset_rad, direction=opts.direction,
+                   angle_limit_rad=opts.limits.angle_rad,
+                   rate_limit_rad_s=opts.limits.rate_rad_s,
+                   torque_on_open=opts.torque_on_open, **common)
 
     def torque_enable(self, on: bool, timeout: float | None = None) -> None:
         """Switch the motor's torque on (holds the goal) or off (the shaft is free)."""

@@ -10,6 +10,9 @@ behind their Modbus register maps (the same maps the driver uses).
 - ``emu://modbus-line``: several of them as units of one RS-485 line (one pty), e.g.
   ``units: {1: {model: v90-modbus, ...}, 2: {model: sm150-modbus, ...}}``.
 
+Options (the ``emulator:`` mapping): the dataclasses of :mod:`drivers.modbus.emulator_options`
+(:data:`ModbusEmulator.OPTIONS`, one per model).
+
 RTU goes through :class:`drivers.modbus.line.EmulatedLine` (wire time, half duplex, units),
 pymodbus's ``ModbusSerialServer`` answering on its far side; TCP is ``ModbusTcpServer`` bound
 to 127.0.0.1. The registers are pymodbus ``SimDevice`` blocks laid out from the map (a register
@@ -25,7 +28,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import math
 import threading
 import time
 from collections.abc import Mapping
@@ -40,16 +42,21 @@ from drivers.contracts import Emulator
 from drivers.errors import ConfigError, DeviceConnectionError
 from drivers.faultkinds import FaultTable, Param
 from drivers.feetech.memory import CENTRE_COUNTS, RAD_PER_COUNT
-from drivers.feetech.servo_model import ServoModel, ServoParams
+from drivers.feetech.servo_model import ServoModel, ServoModelOptions
+from drivers.modbus.emulator_options import (
+    ModbusLineOptions,
+    PtiModelOptions,
+    S7ModbusOptions,
+    Sm150ModbusOptions,
+    V90ModbusOptions,
+)
 from drivers.modbus.line import EmulatedLine
 from drivers.modbus.maps import shipped
 from drivers.modbus.regmap import Block, RegisterMap
 from drivers.modbus.v90pti import PtiDrive
-from drivers.s7.config import flag, integer, mapping, number, only_keys
-from drivers.s7.drive_options import DRIVE_OPTIONS, load_of, load_propeller, v90_params
 from drivers.s7.plc import PlcProgram
 from drivers.s7.tags import default_tag_map
-from drivers.s7.v90 import V90Drive
+from drivers.schema import options_of
 
 HOST = "127.0.0.1"
 _COUNT = Param(int, 1, 1_000_000, default=1)
@@ -263,46 +270,20 @@ class ServoUnit(Unit):
 
 # -- building units from options --------------------------------------------------------------
 
-SERVO_KEYS = ("slew_rate_rad_s", "acceleration_rad_s2", "stall_torque_nm", "viscous_nm_s",
-              "hinge_moment", "initial_position_rad", "deadband_counts", "voltage_v",
-              "temperature_c")
-UNIT_KEYS: Mapping[str, tuple[str, ...]] = {
-    "v90-modbus": ("unit", "telegram_monitoring_s", *DRIVE_OPTIONS),
-    "s7-modbus": ("unit", "heartbeat_timeout_s", *DRIVE_OPTIONS),
-    "sm150-modbus": ("unit", *SERVO_KEYS),
-}
-LINE_KEYS = ("baud", "parity", "stopbits", "scan_ms")
+UnitOptions = PtiModelOptions | S7ModbusOptions | ServoModelOptions
+"""The options of one unit: a V90 PTI's, the S7 program's, a servo's."""
 
 
-def _drive(opts: Mapping[str, Any], key: str) -> V90Drive:
-    return V90Drive(v90_params(opts, key), load_of(load_propeller(opts, key)))
-
-
-def build_unit(model: str, opts: Mapping[str, Any], key: str, now: float) -> Unit:
-    """One unit of ``model`` from its options (no I/O)."""
-    if model not in UNIT_KEYS:
-        raise ConfigError(f"{key}.model", f"one of {', '.join(UNIT_KEYS)}", model)
-    unit = integer(opts, "unit", key, 1, low=1, high=247)
-    if model == "v90-modbus":
-        monitoring = number(opts, "telegram_monitoring_s", key, 0.1, low=0, high=655)
-        return PtiUnit(unit, PtiDrive(shipped("v90_pti"), _drive(opts, key), monitoring, now))
-    if model == "s7-modbus":
-        program = PlcProgram(default_tag_map(), _drive(opts, key),
-                             number(opts, "heartbeat_timeout_s", key, 0.5, low=0, high=3600,
-                                    low_open=True))
-        return PlcUnit(unit, program)
-    params = ServoParams(
-        number(opts, "slew_rate_rad_s", key, 4.0, low=0, high=100, low_open=True),
-        number(opts, "acceleration_rad_s2", key, 60.0, low=0, high=1e5, low_open=True),
-        number(opts, "stall_torque_nm", key, 14.7, low=0, high=1e4, low_open=True),
-        number(opts, "viscous_nm_s", key, 0.3, low=0, high=100),
-        flag(opts, "hinge_moment", key, False))
-    start = CENTRE_COUNTS + number(opts, "initial_position_rad", key, 0.0, low=-math.pi,
-                                   high=math.pi) / RAD_PER_COUNT
-    return ServoUnit(unit, ServoModel(params, start, now),
-                     deadband_counts=integer(opts, "deadband_counts", key, 1, low=0, high=255),
-                     voltage_v=number(opts, "voltage_v", key, 12.0, low=0, high=50),
-                     temperature_c=number(opts, "temperature_c", key, 30.0, low=-40, high=150))
+def build_unit(opts: UnitOptions, unit: int, now: float) -> Unit:
+    """Unit ``unit`` of the model whose options ``opts`` are (no I/O)."""
+    if isinstance(opts, PtiModelOptions):
+        return PtiUnit(unit, PtiDrive(shipped("v90_pti"), opts.drive(),
+                                      opts.telegram_monitoring_s, now))
+    if isinstance(opts, S7ModbusOptions):
+        return PlcUnit(unit, PlcProgram(default_tag_map(), opts.drive(),
+                                        opts.heartbeat_timeout_s))
+    return ServoUnit(unit, opts.servo_model(now), deadband_counts=opts.deadband_counts,
+                     voltage_v=opts.voltage_v, temperature_c=opts.temperature_c)
 
 
 # -- the server --------------------------------------------------------------------------------
@@ -339,42 +320,26 @@ class ModbusEmulator:
 
     # -- construction from the device's emulator: options (no I/O) --------------------------
 
+    OPTIONS: ClassVar[Mapping[str, type[Any]]] = {
+        "v90-modbus": V90ModbusOptions, "s7-modbus": S7ModbusOptions,
+        "sm150-modbus": Sm150ModbusOptions, "modbus-line": ModbusLineOptions}
+    """Each emulator model's options dataclass."""
+
     @classmethod
-    def for_model(cls, model: str, name: str, options: Mapping[str, Any] | None) -> Self:
-        key = f"devices.{name}.emulator"
-        opts = mapping(options, key)
+    def for_model(cls, model: str, name: str, options: object) -> Self:
+        """The emulator of ``model`` from its options (its :data:`OPTIONS` dataclass or the
+        ``emulator:`` mapping, which it builds into one); no I/O."""
+        opts: Any = options_of(cls.OPTIONS[model], options, f"devices.{name}.emulator")
         now = time.monotonic()
-        scan_s = 0.0
-        if model == "modbus-line":
-            only_keys(opts, ("units", *LINE_KEYS), key)
-            raw_units = mapping(opts.get("units"), f"{key}.units")
-            if not raw_units:
-                raise ConfigError(f"{key}.units", "a mapping of unit id -> {model, ...}")
-            units = []
-            for uid, spec in raw_units.items():
-                where = f"{key}.units.{uid}"
-                spec = dict(mapping(spec, where))
-                unit_model = spec.pop("model", None)
-                if unit_model not in ("v90-modbus", "sm150-modbus"):
-                    raise ConfigError(f"{where}.model", "v90-modbus or sm150-modbus",
-                                      unit_model)
-                only_keys(spec, UNIT_KEYS[str(unit_model)], where)
-                units.append(build_unit(str(unit_model), {**spec, "unit": uid}, where, now))
-            transport = "rtu"
+        if isinstance(opts, ModbusLineOptions):
+            units = [build_unit(spec, int(uid), now) for uid, spec in opts.units.items()]
         else:
-            line_keys = () if model == "s7-modbus" else LINE_KEYS
-            only_keys(opts, (*UNIT_KEYS[model], *line_keys, "port", "scan_ms")
-                      if model == "s7-modbus" else (*UNIT_KEYS[model], *line_keys), key)
-            units = [build_unit(model, opts, key, now)]
-            transport = "tcp" if model == "s7-modbus" else "rtu"
-        scan_s = number(opts, "scan_ms", key, 2.0, low=0.1, high=1000) / 1000.0
-        parity = str(opts.get("parity", "N")).upper()
-        if parity not in ("N", "E", "O"):
-            raise ConfigError(f"{key}.parity", "N, E or O", parity)
-        return cls(name, units, transport=transport,
-                   baud=integer(opts, "baud", key, 115200, low=300, high=4_000_000),
-                   parity=parity, stopbits=integer(opts, "stopbits", key, 1, low=1, high=2),
-                   port=integer(opts, "port", key, 0, low=0, high=65535), scan_s=scan_s)
+            units = [build_unit(opts, opts.unit, now)]
+        if isinstance(opts, S7ModbusOptions):
+            return cls(name, units, transport="tcp", port=opts.port,
+                       scan_s=opts.scan_ms / 1000.0)
+        return cls(name, units, transport="rtu", baud=opts.baud, parity=opts.parity,
+                   stopbits=opts.stopbits, scan_s=opts.scan_ms / 1000.0)
 
     def first_unit(self) -> int:
         return next(iter(self.units))
@@ -645,6 +610,9 @@ async def _no_such_unit(*_: Any) -> ExcCodes:
 class V90ModbusEmulator(ModbusEmulator):
     """``emu://v90-modbus``."""
 
+    Options: ClassVar[type[Any] | None] = V90ModbusOptions
+    backend: ClassVar[str] = "modbus+rtu"
+
     @classmethod
     def from_options(cls, name: str, options: Mapping[str, Any] | None = None) -> Self:
         return cls.for_model("v90-modbus", name, options)
@@ -652,6 +620,9 @@ class V90ModbusEmulator(ModbusEmulator):
 
 class S7ModbusEmulator(ModbusEmulator):
     """``emu://s7-modbus``."""
+
+    Options: ClassVar[type[Any] | None] = S7ModbusOptions
+    backend: ClassVar[str] = "modbus+tcp"
 
     @classmethod
     def from_options(cls, name: str, options: Mapping[str, Any] | None = None) -> Self:
@@ -661,6 +632,9 @@ class S7ModbusEmulator(ModbusEmulator):
 class Sm150ModbusEmulator(ModbusEmulator):
     """``emu://sm150-modbus``."""
 
+    Options: ClassVar[type[Any] | None] = Sm150ModbusOptions
+    backend: ClassVar[str] = "modbus+rtu"
+
     @classmethod
     def from_options(cls, name: str, options: Mapping[str, Any] | None = None) -> Self:
         return cls.for_model("sm150-modbus", name, options)
@@ -668,6 +642,9 @@ class Sm150ModbusEmulator(ModbusEmulator):
 
 class ModbusLineEmulator(ModbusEmulator):
     """``emu://modbus-line``: several units on one RS-485 line."""
+
+    Options: ClassVar[type[Any] | None] = ModbusLineOptions
+    backend: ClassVar[str] = "modbus+rtu"
 
     @classmethod
     def from_options(cls, name: str, options: Mapping[str, Any] | None = None) -> Self:

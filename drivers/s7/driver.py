@@ -54,10 +54,10 @@ from drivers.errors import (
     HeartbeatLostError,
     ProtocolError,
 )
+from drivers.limits import DriveLimits
 from drivers.s7 import profidrive as pd
 from drivers.s7.plc import HEARTBEAT_MASK
 from drivers.s7.tags import Block, TagMap, TagsOptions
-from drivers.s7.v90 import RATED_SPEED_RAD_S
 from drivers.schema import field_doc, options_of
 
 URL_FORM = "s7://HOST[:PORT]?rack=R&slot=S (rack 0..7, slot 0..31; S7-1200: rack=0&slot=1)"
@@ -68,18 +68,6 @@ _S7_CODE = re.compile(r"\(0x([0-9a-fA-F]{2})\)")
 _NO_OBJECT, _OUT_OF_RANGE = 0x0A, 0x05
 _HINT = ("on a real S7-1200: a global DB with 'Optimized block access' off, PUT/GET allowed "
          "in the CPU's protection settings")
-
-
-@dataclass(frozen=True)
-class S7Limits:
-    """What the driver enforces on the speed setpoint before it reaches the wire."""
-
-    max_speed_rad_s: float = field_doc(
-        RATED_SPEED_RAD_S, "largest |speed setpoint| sent (default the V90's rated 3000 rpm); "
-        "also the allocation's propeller speed limit", "rad/s", above=0.0, max=1e4)
-    max_accel_rad_s2: float | None = field_doc(
-        1000.0, "largest slope of the setpoint (null: none; the drive's own ramp is below)",
-        "rad/s^2", above=0.0, max=1e7)
 
 
 @dataclass(frozen=True)
@@ -122,7 +110,7 @@ class S7Options:
 
     tags: TagsOptions = field(default_factory=TagsOptions, metadata={
         "doc": "the DB layout: command block (PC -> PLC) and status block (PLC -> PC)"})
-    limits: S7Limits = field(default_factory=S7Limits, metadata={
+    limits: DriveLimits = field(default_factory=DriveLimits, metadata={
         "doc": "setpoint limits enforced before the wire"})
     heartbeat: S7Heartbeat = field(default_factory=S7Heartbeat, metadata={
         "doc": "the link's heartbeat supervision"})

@@ -50,11 +50,12 @@ from snap7.type import SrvArea, SrvEvent
 from drivers.contracts import Emulator
 from drivers.errors import ConfigError, DeviceConnectionError
 from drivers.faultkinds import FaultTable, Param
+from drivers.s7.drive_options import V90DriveOptions, load_of
 from drivers.s7.plc import PlcProgram
 from drivers.s7.tags import TagMap, TagsOptions
-from drivers.s7.v90 import RATED_SPEED_RAD_S, V90Drive, V90Params
+from drivers.s7.v90 import V90Drive, V90Params
 from drivers.schema import field_doc, options_of
-from plant.propeller import PropellerParams, load_torque_nm
+from plant.propeller import PropellerParams
 
 HOST = "127.0.0.1"
 
@@ -67,8 +68,9 @@ logging.getLogger("snap7.server").addHandler(logging.NullHandler())
 
 
 @dataclass(frozen=True)
-class V90EmulatorOptions:
-    """The soft-PLC and the V90 model behind ``emu://v90`` (the ``emulator:`` mapping)."""
+class V90EmulatorOptions(V90DriveOptions):
+    """The soft-PLC and the V90 model behind ``emu://v90`` (the ``emulator:`` mapping): the
+    drive's keys (:class:`~drivers.s7.drive_options.V90DriveOptions`) and these."""
 
     port: int = field_doc(0, "TCP port to listen on (0: a free one)", "", min=0, max=65535)
     host: str = field_doc(HOST, "IP address to listen on (another than 127.0.0.1 exposes the "
@@ -77,27 +79,8 @@ class V90EmulatorOptions:
     heartbeat_timeout_s: float = field_doc(
         0.5, "the PLC program stops the drive (OFF1) when the PC's heartbeat stops this long",
         "s", above=0.0, max=3600.0)
-    speed_time_constant_s: float = field_doc(0.05, "the drive's closed speed loop, first order",
-                                             "s", min=0.0, max=10.0)
-    ramp_up_s: float = field_doc(1.0, "ramp-function generator 0 -> max speed (p1120)", "s",
-                                 min=0.0, max=3600.0)
-    ramp_down_s: float = field_doc(1.0, "and back (p1121): the OFF1 ramp", "s", min=0.0,
-                                   max=3600.0)
-    ramp_off3_s: float = field_doc(0.2, "OFF3 quick-stop ramp (p1135)", "s", min=0.0,
-                                   max=3600.0)
-    max_speed_rad_s: float = field_doc(RATED_SPEED_RAD_S, "the drive's speed limit (p1082)",
-                                       "rad/s", above=0.0, max=1e4)
-    reference_speed_rad_s: float | None = field_doc(
-        None, "reference speed of NSOLL_A/NIST_A (p2000; null: max_speed_rad_s)", "rad/s",
-        above=0.0, max=1e4)
-    max_torque_nm: float = field_doc(40.0, "torque limit", "N m", above=0.0, max=1e4)
-    inertia_kg_m2: float = field_doc(0.01, "rotor, propeller and entrained water", "kg m^2",
-                                     above=0.0, max=100.0)
-    load_torque: bool = field_doc(False, "the propeller's torque Q(n) loads the shaft")
     sto_active: bool = field_doc(False, "STO terminals open: the drive stays in 'switching on "
                                  "inhibited' (ZSW1 bit 6) and never enables")
-    propeller: PropellerParams = field(default_factory=PropellerParams, metadata={
-        "doc": "the propeller whose torque loads the shaft (plant.propeller)"})
     tags: TagsOptions = field(default_factory=TagsOptions, metadata={
         "doc": "the DB layout the PLC hosts"})
 
@@ -200,8 +183,7 @@ class V90Emulator:
         self.host = host
         self.scan_s = scan_s
         self.url: str | None = None
-        load = None if propeller is None else (lambda n: load_torque_nm(n, propeller))
-        self._drive = V90Drive(params, load)
+        self._drive = V90Drive(params, load_of(propeller))
         self._drive.sto_active = sto_active
         self._program = PlcProgram(tags, self._drive, heartbeat_timeout_s)
         self._lock = threading.Lock()           # model and fault state
@@ -231,18 +213,12 @@ class V90Emulator:
         mapping); checks them, does no I/O."""
         key = f"devices.{name}.emulator"
         opts: V90EmulatorOptions = options_of(V90EmulatorOptions, options, key)
-        params = V90Params(
-            max_speed_rad_s=opts.max_speed_rad_s,
-            reference_speed_rad_s=(opts.max_speed_rad_s if opts.reference_speed_rad_s is None
-                                   else opts.reference_speed_rad_s),
-            ramp_up_s=opts.ramp_up_s, ramp_down_s=opts.ramp_down_s,
-            ramp_off3_s=opts.ramp_off3_s, speed_time_constant_s=opts.speed_time_constant_s,
-            inertia_kg_m2=opts.inertia_kg_m2, max_torque_nm=opts.max_torque_nm)
-        return cls(name, TagMap.from_options(opts.tags, f"{key}.tags"), params,
+        return cls(name, TagMap.from_options(opts.tags, f"{key}.tags"),
+                   opts.v90_params(),
                    port=opts.port, host=str(ipaddress.ip_address(opts.host)),
                    scan_s=opts.scan_ms / 1000.0,
                    heartbeat_timeout_s=opts.heartbeat_timeout_s,
-                   propeller=opts.propeller if opts.load_torque else None,
+                   propeller=opts.load_propeller(),
                    sto_active=opts.sto_active)
 
     # -- life cycle -------------------------------------------------------------------------

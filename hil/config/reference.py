@@ -54,8 +54,8 @@ def _table(rows: list[tuple[str, str, Any, str]]) -> list[str]:
     lines = ["| key | value | default | meaning |", "|---|---|---|---|"]
     for key, what, default, raw_doc in rows:
         doc = raw_doc.replace("|", "\\|")
-        if what == "a mapping":
-            lines.append(f"| `{key}` | a mapping | | {doc} |")
+        if what.startswith("a mapping"):
+            lines.append(f"| `{key}` | {what} | | {doc} |")
             continue
         lines.append(f"| `{key}` | {what} | `{_value(default)}` | {doc} |")
     return lines
@@ -68,7 +68,6 @@ def _section(title: str, text: str, rows: list[tuple[str, str, Any, str]]) -> li
 def reference_markdown() -> str:
     """The whole reference as Markdown."""
     lines = [HEADER.rstrip()]
-    undeclared: list[str] = []
     lines += _section("The scenario (top-level keys)",
                       "Plant, path, controller, limits, duration and metrics window; the "
                       "paper's Section 5 by default. `plant.vehicle` may also be a vehicle "
@@ -94,18 +93,20 @@ def reference_markdown() -> str:
                       schema.reference(ActuatorSpec, "actuators"))
     for scheme in _own(DEVICES_GROUP):
         backend = backend_class(scheme, "devices.NAME.url")
-        options = getattr(backend, "Options", None)
-        if options is None:
-            undeclared.append(f"`{scheme}`")
-            continue
-        lines += _section(f"`devices.NAME` on the `{scheme}` backend ({backend.__name__})",
-                          f"Beside `url`; {_first_line(backend)}",
-                          schema.reference(options, "devices.NAME"))
+        variants: dict[str, type[Any] | None] = (
+            dict(backend.OPTIONS_BY) if backend.OPTIONS_BY else {"": backend.Options})
+        for case, options in variants.items():
+            if options is None:
+                raise TypeError(f"hil's {scheme} backend declares no Options")
+            lines += _section(f"`devices.NAME` on the `{scheme}` backend"
+                              + (f", {case}" if case else "") + f" ({options.__name__})",
+                              f"Beside `url`; "
+                              f"{schema.first_line(options if case else backend)}",
+                              schema.reference(options, "devices.NAME"))
     for model in _own(EMULATORS_GROUP):
         emulator: Any = emulator_class(model, "devices.NAME.url")
         if getattr(emulator, "Options", None) is None:
-            undeclared.append(f"`emu://{model}`")
-            continue
+            raise TypeError(f"hil's emu://{model} emulator declares no Options")
         derived = getattr(emulator, "DERIVED", {})
         taken = ", ".join(f"`{k}` is the driver's `{v}`" for k, v in derived.items())
         lines += _section(f"`devices.NAME.emulator` of `emu://{model}` ({emulator.__name__})",
@@ -113,11 +114,6 @@ def reference_markdown() -> str:
                           + (f"Derived: {taken}." if taken else ""),
                           schema.reference(emulator.Options, "devices.NAME.emulator",
                                            derived))
-    if undeclared:
-        lines += ["", "## Backends and emulators that do not declare their options yet", "",
-                  ", ".join(undeclared) + ": their options are checked by their own code and "
-                  "described in their docs ([modbus.md](modbus.md)); `hil check --resolved` "
-                  "prints them as given."]
     return "\n".join(lines) + "\n"
 
 
@@ -126,7 +122,3 @@ def _own(group: str) -> list[str]:
     return sorted(name for name, entry in registered(group).items()
                   if entry.dist is not None and entry.dist.name == "hil")
 
-
-def _first_line(cls: type) -> str:
-    doc = (cls.__doc__ or "").strip().splitlines()
-    return doc[0] if doc else ""

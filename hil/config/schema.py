@@ -7,10 +7,11 @@ from drivers.schema import (
     describe,
     dump,
     fields_of,
+    first_line,
     nonfinite_key,
     reference,
     type_of,
 )
 
-__all__ = ["build", "check", "describe", "dump", "fields_of", "nonfinite_key", "reference",
-           "type_of"]
+__all__ = ["build", "check", "describe", "dump", "fields_of", "first_line", "nonfinite_key",
+           "reference", "type_of"]
