@@ -17,10 +17,14 @@ gaps), ``status`` (read with one FC03 every tick: gaps are read and ignored) and
 int16, uint32, int32, float32), ``scale`` (SI value = raw * scale) or ``norm`` (SI value =
 raw / norm * the device's reference speed, e.g. 0x4000 = p2000), ``access`` (``r`` or ``rw``),
 ``word_order`` (``big``: high word first, as S7 and most drives; ``little``).
+
+The YAML form is checked here (``devices.NAME.map`` is the one Modbus key the declared options
+take as given, a name or a mapping: this module parses it for the driver and the emulator).
 """
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -28,7 +32,6 @@ from enum import Enum
 from typing import Any
 
 from drivers.errors import ConfigError
-from drivers.s7.config import integer, mapping, number, only_keys
 
 MAX_REGISTERS = 123
 """Registers one FC16 may write (FC03 reads up to 125): one block is one request."""
@@ -219,15 +222,15 @@ REQUIRED: Mapping[str, Mapping[str, tuple[str, ...]]] = {
 
 def parse_map(raw: Any, key: str, name: str = "custom") -> RegisterMap:
     """Parse and check a map in its YAML form at ``key``; ConfigError on the first mistake."""
-    raw = mapping(raw, key)
-    only_keys(raw, ("kind", *SECTIONS), key)
+    raw = _mapping(raw, key)
+    _only_keys(raw, ("kind", *SECTIONS), key)
     kind = raw.get("kind")
     if kind not in REQUIRED:
         raise ConfigError(f"{key}.kind", f"one of {', '.join(REQUIRED)}", kind)
     sections: dict[str, tuple[Field, ...]] = {}
     for section in SECTIONS:
         where = f"{key}.{section}"
-        spec = mapping(raw.get(section), where)
+        spec = _mapping(raw.get(section), where)
         sections[section] = tuple(_parse_field(str(n), s, f"{where}.{n}", section)
                                   for n, s in spec.items())
         for required in REQUIRED[kind].get(section, ()):
@@ -259,8 +262,8 @@ def parse_map(raw: Any, key: str, name: str = "custom") -> RegisterMap:
 
 
 def _parse_field(name: str, spec: Any, key: str, section: str) -> Field:
-    spec = mapping(spec, key)
-    only_keys(spec, FIELD_KEYS, key)
+    spec = _mapping(spec, key)
+    _only_keys(spec, FIELD_KEYS, key)
     if ("register" in spec) == ("offset" in spec):
         raise ConfigError(key, "exactly one of 'register' (the manual's 4xxxx number, 40001 = "
                           "wire offset 0) and 'offset' (the 0-based wire address)", dict(spec))
@@ -270,7 +273,7 @@ def _parse_field(name: str, spec: Any, key: str, section: str) -> Field:
             raise ConfigError(f"{key}.register", "an integer in the 4xxxx form", reg)
         offset = register_to_offset(reg, f"{key}.register")
     else:
-        offset = integer(spec, "offset", key, 0, low=0, high=65535)
+        offset = _integer(spec, "offset", key, 0, low=0, high=65535)
     type_name = spec.get("type", "uint16")
     try:
         rtype = RegType[str(type_name).upper()]
@@ -281,10 +284,10 @@ def _parse_field(name: str, spec: Any, key: str, section: str) -> Field:
         raise ConfigError(key, "registers inside the address space 0..65535", offset)
     if "scale" in spec and "norm" in spec:
         raise ConfigError(key, "either 'scale' or 'norm', not both", dict(spec))
-    scale = number(spec, "scale", key, 1.0)
+    scale = _number(spec, "scale", key, 1.0)
     if scale == 0.0:
         raise ConfigError(f"{key}.scale", "a non-zero number", scale)
-    norm = number(spec, "norm", key, 1.0, low=0, low_open=True) if "norm" in spec else None
+    norm = _number(spec, "norm", key, 1.0, low=0, low_open=True) if "norm" in spec else None
     access = spec.get("access", "rw" if section == "command" else "r")
     if access not in ("r", "rw") or (section == "command" and access != "rw"):
         raise ConfigError(f"{key}.access", "'rw'" if section == "command" else "'r' or 'rw'",
@@ -293,3 +296,46 @@ def _parse_field(name: str, spec: Any, key: str, section: str) -> Field:
     if order not in ("big", "little"):
         raise ConfigError(f"{key}.word_order", "'big' (high word first) or 'little'", order)
     return Field(name, offset, rtype, scale, norm, str(access), str(order))
+
+
+# -- checks of the map's YAML form (each raises ConfigError on the dotted key it is given) --
+
+def _mapping(value: Any, key: str) -> Mapping[str, Any]:
+    """``value`` as a mapping (None is an empty one)."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(key, "a mapping", value)
+    return value
+
+
+def _only_keys(options: Mapping[str, Any], allowed: tuple[str, ...], key: str) -> None:
+    """Refuse any key of ``options`` not in ``allowed``, naming ``key.<bad>``."""
+    for name in options:
+        if name not in allowed:
+            raise ConfigError(f"{key}.{name}", f"one of the known keys ({', '.join(allowed)})",
+                              name)
+
+
+def _number(options: Mapping[str, Any], name: str, key: str, default: float, *,
+           low: float = -math.inf, high: float = math.inf, low_open: bool = False) -> float:
+    """A finite number in ``[low, high]`` (``(low, high]`` with ``low_open``)."""
+    value = options.get(name, default)
+    where = f"{key}.{name}"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(where, "a number", value)
+    value = float(value)
+    too_low = value <= low if low_open else value < low
+    if not math.isfinite(value) or too_low or value > high:
+        bracket = "(" if low_open else "["
+        raise ConfigError(where, f"a number in {bracket}{low:g}, {high:g}]", value)
+    return value
+
+
+def _integer(options: Mapping[str, Any], name: str, key: str, default: int, *,
+            low: int, high: int) -> int:
+    """An integer in ``[low, high]``."""
+    value = options.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ConfigError(f"{key}.{name}", f"an integer in [{low}, {high}]", value)
+    return value
