@@ -1,7 +1,8 @@
 """The PROFIdrive walk every telegram-1 drive driver shares (the V90 over S7 or Modbus):
 enable, acknowledge a fault, OFF1. The driver provides ``_command(control_word, timeout)``:
 one exchange with that STW1 and its held setpoint, returning the feedback with
-``status_word`` (ZSW1) and, when it has one, ``fault_code``.
+``status_word`` (ZSW1) and, when it has one, ``fault_code``. :class:`PlcHeartbeatWatch` is the
+supervision of a PLC's heartbeat word that both PLC links share.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from abc import abstractmethod
 from collections.abc import Callable, Mapping
 
 from drivers.base import limit_setpoint
-from drivers.errors import DeviceFaultError, DeviceTimeoutError
+from drivers.errors import DeviceFaultError, DeviceTimeoutError, HeartbeatLostError
 from drivers.s7 import profidrive as pd
 
 POLL_S = 0.002
@@ -106,6 +107,55 @@ class Telegram1Control:
         exchange; later exchanges keep it until :meth:`enable`."""
         self._setpoint = 0.0
         return self._command(pd.STW1_READY, timeout)
+
+
+class PlcHeartbeatWatch:
+    """Mixin: the PLC program's heartbeat word, which changes every PLC cycle while the CPU
+    runs. The driver provides :meth:`_read_plc_heartbeat` (one read, at open) and
+    :meth:`_plc_heartbeat_where` (where the word is, for messages)."""
+
+    name: str
+    url: str
+    heartbeat_timeout_s: float
+    _plc_heartbeat: float | None
+    _plc_heartbeat_t: float
+
+    @abstractmethod
+    def _read_plc_heartbeat(self) -> float:
+        """The heartbeat word, read now."""
+
+    @abstractmethod
+    def _plc_heartbeat_where(self) -> str:
+        """Where the word is: ``DB11.DBW0``, ``(register 40001)``."""
+
+    def _await_plc_heartbeat(self, first: float) -> None:
+        """At open: wait until the word moves on from ``first``; DeviceFaultError after
+        ``heartbeat_timeout_s`` [s] (the CPU in STOP, or its program not running)."""
+        deadline = time.monotonic() + self.heartbeat_timeout_s
+        beat = first
+        while beat == first:
+            if time.monotonic() > deadline:
+                raise DeviceFaultError(
+                    f"{self.name} ({self.url}): the PLC heartbeat {self._plc_heartbeat_where()} "
+                    f"did not change within {self.heartbeat_timeout_s:g} s: CPU in STOP or PLC "
+                    "program not running")
+            time.sleep(POLL_S)   # pacing the polls
+            beat = self._read_plc_heartbeat()
+        self._plc_heartbeat, self._plc_heartbeat_t = beat, time.monotonic()
+
+    def _supervise_plc_heartbeat(self, beat: float) -> bool:
+        """Account for the word ``beat`` an exchange read: True if it moved on; raises
+        HeartbeatLostError once it has not for ``heartbeat_timeout_s`` [s]."""
+        now = time.monotonic()
+        if beat != self._plc_heartbeat:
+            self._plc_heartbeat, self._plc_heartbeat_t = beat, now
+            return True
+        if now - self._plc_heartbeat_t > self.heartbeat_timeout_s:
+            raise HeartbeatLostError(
+                f"{self.name} ({self.url}): the PLC heartbeat {self._plc_heartbeat_where()} "
+                f"has not changed for {now - self._plc_heartbeat_t:.2f} s (timeout "
+                f"{self.heartbeat_timeout_s:g} s): CPU in STOP or PLC program not running")
+        return False
 
 
 def fault_name(fb: Mapping[str, float]) -> str:

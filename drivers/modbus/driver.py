@@ -31,7 +31,7 @@ from urllib.parse import parse_qsl, urlsplit
 
 from drivers.base import Device, limit_setpoint
 from drivers.contracts import Drive, Servo
-from drivers.drive_control import Telegram1Control
+from drivers.drive_control import PlcHeartbeatWatch, Telegram1Control
 from drivers.errors import (
     ConfigError,
     DeviceConfigError,
@@ -39,7 +39,6 @@ from drivers.errors import (
     DeviceError,
     DeviceFaultError,
     DeviceTimeoutError,
-    HeartbeatLostError,
     ProtocolError,
 )
 from drivers.limits import DriveLimits, ServoMounting
@@ -368,7 +367,7 @@ class ModbusDevice(Device):
         return self._bus
 
 
-class ModbusDrive(Telegram1Control, ModbusDevice, Drive):
+class ModbusDrive(Telegram1Control, PlcHeartbeatWatch, ModbusDevice, Drive):
     """The propeller drive over Modbus: STW1 + speed setpoint in, ZSW1 + speed out; with a PLC
     map (``pc_heartbeat`` / ``plc_heartbeat``) the heartbeats of the S7 link as well."""
 
@@ -470,32 +469,14 @@ class ModbusDrive(Telegram1Control, ModbusDevice, Drive):
         fb["operation_enabled"] = 1.0 if zsw1 & pd.ZSW1_OPERATION_ENABLED else 0.0
         fb["fault"] = 1.0 if zsw1 & pd.ZSW1_FAULT else 0.0
         if self._has_plc_heartbeat:
-            self._supervise(fb["plc_heartbeat"])
+            self._supervise_plc_heartbeat(fb["plc_heartbeat"])
         return fb
 
-    def _supervise(self, beat: float) -> None:
-        now = time.monotonic()
-        if beat != self._plc_heartbeat:
-            self._plc_heartbeat, self._plc_heartbeat_t = beat, now
-        elif now - self._plc_heartbeat_t > self.heartbeat_timeout_s:
-            raise HeartbeatLostError(
-                f"{self.name} ({self.url}): the PLC heartbeat (register "
-                f"{self.map.status.field('plc_heartbeat').register}) has not changed for "
-                f"{now - self._plc_heartbeat_t:.2f} s (timeout {self.heartbeat_timeout_s:g} s):"
-                " CPU in STOP or PLC program not running")
+    def _read_plc_heartbeat(self) -> float:
+        return self._read_block(self.map.status)["plc_heartbeat"]
 
-    def _await_plc_heartbeat(self, first: float) -> None:
-        deadline = time.monotonic() + self.heartbeat_timeout_s
-        beat = first
-        while beat == first:
-            if time.monotonic() > deadline:
-                raise DeviceFaultError(
-                    f"{self.name} ({self.url}): the PLC heartbeat (register "
-                    f"{self.map.status.field('plc_heartbeat').register}) did not change within "
-                    f"{self.heartbeat_timeout_s:g} s: CPU in STOP or PLC program not running")
-            time.sleep(0.002)   # pacing the polls
-            beat = self._read_block(self.map.status)["plc_heartbeat"]
-        self._plc_heartbeat, self._plc_heartbeat_t = beat, time.monotonic()
+    def _plc_heartbeat_where(self) -> str:
+        return f"(register {self.map.status.field('plc_heartbeat').register})"
 
 
 class ModbusServo(ModbusDevice, Servo):

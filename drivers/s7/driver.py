@@ -43,13 +43,12 @@ from snap7.type import Area
 from snap7.type import Block as S7BlockType
 
 from drivers.contracts import Drive
-from drivers.drive_control import Telegram1Control
+from drivers.drive_control import PlcHeartbeatWatch, Telegram1Control
 from drivers.errors import (
     ConfigError,
     DeviceConfigError,
     DeviceConnectionError,
     DeviceError,
-    DeviceFaultError,
     DeviceTimeoutError,
     HeartbeatLostError,
     ProtocolError,
@@ -120,7 +119,7 @@ class S7Options:
         "doc": "reconnection of a lost connection"})
 
 
-class S7Drive(Telegram1Control, Drive):
+class S7Drive(Telegram1Control, PlcHeartbeatWatch, Drive):
     """The propeller drive as the bench sees it: speed setpoint in, speed/torque/status out;
     a :class:`~drivers.contracts.Drive` (PROFIdrive state machine over STW1/ZSW1)."""
 
@@ -385,18 +384,12 @@ class S7Drive(Telegram1Control, Drive):
         zsw1 = int(fb["status_word"])
         fb["operation_enabled"] = 1.0 if zsw1 & pd.ZSW1_OPERATION_ENABLED else 0.0
         fb["fault"] = 1.0 if zsw1 & pd.ZSW1_FAULT else 0.0
-        now = time.monotonic()
-        beat = fb["plc_heartbeat"]
-        if beat != self._plc_heartbeat:
-            self._plc_heartbeat, self._plc_heartbeat_t = beat, now
-            self._link_ok = True
-        elif now - self._plc_heartbeat_t > self.heartbeat_timeout_s:
+        try:
+            if self._supervise_plc_heartbeat(fb["plc_heartbeat"]):
+                self._link_ok = True
+        except HeartbeatLostError:
             self._link_ok = False
-            raise HeartbeatLostError(
-                f"{self.name} ({self.url}): the PLC heartbeat "
-                f"{self._sts_block.tag('plc_heartbeat').address} has not changed for "
-                f"{now - self._plc_heartbeat_t:.2f} s (timeout {self.heartbeat_timeout_s:g} s):"
-                " CPU in STOP or PLC program not running")
+            raise
         return fb
 
     # -- checks on open (reads only) --------------------------------------------------------------
@@ -455,18 +448,11 @@ class S7Drive(Telegram1Control, Drive):
                 hi = mid
         return lo
 
-    def _await_plc_heartbeat(self, first: float) -> None:
-        deadline = time.monotonic() + self.heartbeat_timeout_s
-        beat = first
-        while beat == first:
-            if time.monotonic() > deadline:
-                raise DeviceFaultError(
-                    f"{self.name} ({self.url}): the PLC heartbeat "
-                    f"{self._sts_block.tag('plc_heartbeat').address} did not change within "
-                    f"{self.heartbeat_timeout_s:g} s: CPU in STOP or PLC program not running")
-            time.sleep(POLL_S)   # pacing the polls
-            beat = self._read_block(self._sts_block)["plc_heartbeat"]
-        self._plc_heartbeat, self._plc_heartbeat_t = beat, time.monotonic()
+    def _read_plc_heartbeat(self) -> float:
+        return self._read_block(self._sts_block)["plc_heartbeat"]
+
+    def _plc_heartbeat_where(self) -> str:
+        return str(self._sts_block.tag("plc_heartbeat").address)
 
 
 def _parse_url(url: str, key: str) -> tuple[str, int, int, int]:
