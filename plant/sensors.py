@@ -27,8 +27,10 @@ CHANNELS = ("x", "y", "psi", "u", "v", "r")
 MEASURED = tuple(f"{name}_meas" for name in CHANNELS)
 """Names of the measured state's fields beside the true ones (same units)."""
 
-_BLOCK = 4096
-"""Noise rows drawn at once (one numpy call per block, plain floats per tick)."""
+_BLOCK = 256
+"""Noise rows drawn at once: one numpy call per block, plain floats per tick. A refill costs
+~70 us here (4096 rows took 1.2 ms, half of the bench plant's 2 ms step); the stream of draws
+is the same whatever the block."""
 
 
 @dataclass(frozen=True)

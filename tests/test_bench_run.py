@@ -417,6 +417,25 @@ def test_kill_9_of_the_run_s_process_group_still_leaves_a_finished_tick_table(
     assert len(ticks) >= 50 and np.array_equal(ticks, np.arange(len(ticks)))
 
 
+@pytest.mark.timeout(90)
+def test_a_dead_tick_table_writer_stops_the_run_faulted_and_safe(tmp_path: Path) -> None:
+    """The writer of ticks.parquet killed mid-run: the run stops (exit 4, one sentence), both
+    actuators safe, metrics.json written with the sentence, every process gone."""
+    out = tmp_path / "writer"
+    process, run = _start_and_wait(out, "--duration", "60", rows=100)
+    err = _kill_child_and_collect(process, run, "writer")
+    assert process.returncode == 4, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        "faulted: the tick table could not be written"), err
+    assert "propeller safe" in err and "rudder safe" in err and "Traceback" not in err
+    metrics = run.metrics
+    assert metrics["status"] == "faulted" and metrics["ticks"] >= 100
+    assert "could not be finished" in metrics["recording_error"]
+    assert any(e["kind"] == "tick_table_lost" for e in run.events)
+    assert _wait_gone(run.pids()) == []
+
+
 def _kill_child_and_collect(process: subprocess.Popen[str], run: Run, child: str) -> str:
     """SIGKILL the run's ``child`` process (pid from the started event), wait for hil to end
     (killing it if it does not within 30 s) and return its stderr."""

@@ -4,11 +4,13 @@ the safe sequence, the overrun-storm count, the bench settings."""
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import pytest
 from bench_fakes import LagDevice
 
+from drivers.contracts import Drive
 from hil.bench.exchange import BackgroundExchange, attempt
 from hil.bench.safety import OverrunStorm, close_all, make_safe
 from hil.bench.settings import BenchSettings, check_settings
@@ -165,3 +167,43 @@ def test_the_tick_table_adds_setpoints_actuals_lateness_and_latencies() -> None:
     assert columns[len(TICK_COLUMNS):] == (
         "speed_sp_rad_s", "speed_rad_s", "angle_sp_rad", "angle_rad", "lateness_us",
         "propeller_latency_us", "rudder_latency_us")
+
+
+class _PulsesOnDrive(LagDevice, Drive):
+    """A drive at standstill that keeps its pulses on ("operation enabled") for its first
+    ``on_for`` reads after OFF1 (all of them when None)."""
+
+    def __init__(self, on_for: int | None) -> None:
+        super().__init__("lag://speed_rad_s", "propeller", "speed_rad_s", 0.02, 0)
+        self.on_for = on_for
+        self.reads = 0
+
+    def _exchange(self, setpoints: Mapping[str, float], timeout: float | None
+                  ) -> dict[str, float]:
+        reply = super()._exchange(setpoints, timeout)
+        self.reads += 1
+        on = self.on_for is None or self.reads <= self.on_for
+        return {**reply, "operation_enabled": 1.0 if on else 0.0}
+
+    def enable(self, timeout: float = 2.0, on_poll: Callable[[], None] | None = None
+               ) -> dict[str, float]:
+        return {}
+
+    def acknowledge_fault(self, timeout: float = 1.0, on_poll: Callable[[], None] | None = None
+                          ) -> dict[str, float]:
+        return {}
+
+    def off1(self, timeout: float | None = None) -> dict[str, float]:
+        return {}
+
+
+def test_a_drive_is_safe_only_once_its_pulses_are_off_not_merely_at_zero_speed() -> None:
+    drive = _PulsesOnDrive(on_for=3)
+    drive.open()
+    outcome = make_safe({"propeller": drive}, set(), 2.0, _recorder()[1])
+    assert outcome["propeller"]["settled"] is True
+    assert outcome["propeller"]["reading"]["operation_enabled"] == 0.0 and drive.reads == 4
+    stuck = _PulsesOnDrive(on_for=None)   # standing still, still driven: never safe
+    stuck.open()
+    outcome = make_safe({"propeller": stuck}, set(), 0.1, _recorder()[1])
+    assert outcome["propeller"]["settled"] is False

@@ -366,14 +366,14 @@ def test_a_fault_nothing_reveals_stops_being_watched_after_the_horizon() -> None
 
 def _write_run(run: Path, ticks: list[int], planned: int, events: list[tuple[str, int, float,
                                                                               dict[str, Any]]],
-               status: str = "completed", times: list[float] | None = None) -> None:
+               status: str = "completed") -> None:
     recorder = RunRecorder(run, ("tick", "t"))
     recorder.write_config("name: x\n")
-    for i, tick in enumerate(ticks):
-        recorder.tick((tick, tick * 0.01 if times is None else times[i]))
+    for tick in ticks:
+        recorder.tick((tick, tick * 0.01))
     for kind, tick, t, fields in events:
         recorder.event(kind, tick, t, **fields)
-    recorder.finish({"status": status, "ticks": planned, "rate_hz": 100.0})
+    recorder.finish({"status": status, "ticks": planned})
 
 
 def test_audit_counts_gaps_and_missing_rows_as_lost(tmp_path: Path) -> None:
@@ -407,23 +407,6 @@ def test_audit_pairs_each_injection_with_what_revealed_it(tmp_path: Path) -> Non
     assert by["stall"] == ("overrun_warning", 0, 0.0)
     assert by["link_down"][0] == "stop: propeller: link down"
     assert audit.stop_t == 0.55 and (audit.injected, audit.detected) == (3, 3)
-
-
-def test_a_stall_whose_overrun_warning_was_held_back_is_seen_in_the_tick_table(
-        tmp_path: Path) -> None:
-    """The clock rate-limits its overrun warnings: one the host caused at tick 5 holds back
-    the stall's at tick 20; the deadlines the stall made the loop skip are in the table."""
-    stall = {"target": "controller", "fault": "stall", "spec": "controller:stall@t=0.2"}
-    times = [k * 0.01 for k in range(21)] + [0.26 + k * 0.01 for k in range(10)]
-    events = [("overrun_warning", 5, 0.05, {"missed_cycles": 1}),
-              ("fault_injected", 20, 0.2, stall)]
-    _write_run(tmp_path, list(range(31)), 31, events, times=times)
-    [found] = audit_run(tmp_path).faults
-    assert (found.by, found.after_ticks, found.after_s) == (
-        "overrun: a skipped deadline in the tick table", 0, 0.0)
-    # with no skip in the table, nothing reveals it
-    _write_run(tmp_path / "none", list(range(31)), 31, events)
-    assert audit_run(tmp_path / "none").faults[0].by is None
 
 
 def test_audit_leaves_a_fault_undetected_past_the_horizon(tmp_path: Path) -> None:

@@ -134,11 +134,13 @@ def _gone(pid: int, timeout_s: float = 30.0) -> bool:
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize("whole_group", [False, True], ids=["kill -9 PID", "kill -9 -PGID"])
-def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path,
-                                                          whole_group: bool) -> None:
+@pytest.mark.parametrize("how", ["pid", "group", "term"],
+                         ids=["kill -9 PID", "kill -9 -PGID", "SIGTERM to the writer"])
+def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path, how: str) -> None:
     """The run alone, or its whole process group (a Ctrl-C or ``kill -9 -PGID`` reaches every
-    process of the group): the writer, in a session of its own, finishes the file and exits."""
+    process of the group): the writer, in a session of its own, finishes the file and exits.
+    A SIGTERM to the writer itself (a service manager stopping every process) also ends the
+    file with its footer."""
     path = tmp_path / "ticks.parquet"
     run = subprocess.Popen([sys.executable, "-c", KILLED_RUN, str(path)],
                            stdout=subprocess.PIPE, text=True, start_new_session=True)
@@ -152,7 +154,10 @@ def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path,
             assert line, "the run ended by itself"
             k, t = line.split()
             last = (int(k), float(t))
-        if whole_group:
+        if how == "term":
+            os.kill(writer, signal.SIGTERM)
+            assert _gone(writer), "the writer did not exit on SIGTERM"
+        if how == "group":
             os.killpg(run.pid, signal.SIGKILL)
         else:
             os.kill(run.pid, signal.SIGKILL)

@@ -108,6 +108,26 @@ def test_overrun_warnings_are_throttled_but_every_overrun_is_counted() -> None:
     assert warnings == sorted(warnings)
 
 
+def test_an_overrun_a_warning_held_back_is_reported_once_the_interval_has_passed() -> None:
+    """An overrun at 0.3 s is warned; one at 0.5 s is held back (one warning per second) and
+    must still be reported, at 1.3 s, although no overrun follows it."""
+    sim = SimulatedTime()
+    warnings: list[tuple[float, str]] = []
+    clock = PeriodicClock(0.01, clock=sim.clock, sleep=sim.sleep, warn_interval_s=1.0,
+                          on_overrun=lambda m, t, n: warnings.append((sim.now, m)))
+    clock.start()
+    t0 = sim.now
+    for tick in range(200):
+        sim.work(0.025 if tick in (30, 50) else 0.001)   # two stalled ticks
+        clock.wait()
+    assert clock.overruns == 2
+    assert len(warnings) == 2, warnings
+    (first_at, first), (second_at, second) = warnings
+    assert first_at - t0 == pytest.approx(0.325, abs=0.02) and "2 cycle(s)" in first
+    assert second_at - t0 == pytest.approx(1.325, abs=0.02) and "2 cycle(s)" in second
+    assert "(4 in all)" in second
+
+
 def test_first_deadline_can_be_a_shared_start_time_in_the_future() -> None:
     sim = SimulatedTime()
     clock = PeriodicClock(0.01, clock=sim.clock, sleep=sim.sleep)

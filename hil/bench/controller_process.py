@@ -170,7 +170,8 @@ class ControlLoop:
         """Build every configured device's driver, all at once (an ``emu://`` one starts its
         emulator process, ~1.5 s each: one after the other, those waits added up), then open
         them one by one in the config's order, so that a device that fails to open stops the
-        start before any later one is connected or commanded. What was built is in
+        start before any later one is connected or commanded (each one's signals are checked
+        before any is opened; a stop asked meanwhile opens nothing more). What was built is in
         ``self.devices``, which the caller closes on a failure (with the emulators)."""
         from drivers.registry import open_device
 
@@ -189,11 +190,14 @@ class ControlLoop:
         if errors:
             raise errors[0]
         for name, device in self.devices.items():
-            device.open()
             wanted = DEVICE_SIGNALS.get(name)
             if wanted is not None and wanted not in device.setpoint_signals:
                 raise DeviceError(f"{name} ({specs[name].url}) takes "
                                   f"{list(device.setpoint_signals)}, not the bench's '{wanted}'")
+        for name, device in self.devices.items():
+            if self.terminated or self.words.u[self.words.slot("stop")]:
+                return   # stopped during start-up: open nothing more (run() then ends it)
+            device.open()
             self.outbox.event("device_opened", tick=0, t=0.0, device=name, url=device.url,
                               model=device.model)
 

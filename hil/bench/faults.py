@@ -492,45 +492,18 @@ def _detector(injected: Mapping[str, Any], event: Mapping[str, Any]) -> str | No
     return None
 
 
-def _skipped_deadlines(columns: Mapping[str, Any], rate_hz: Any) -> list[tuple[int, float]]:
-    """(tick, t [s]) of each tick after which the control loop skipped a deadline: the next
-    row's ``t`` is more than 1.5 periods later (the clock skips what an overrun missed)."""
-    t, tick = columns.get("t"), columns.get("tick")
-    if t is None or tick is None or not rate_hz:
-        return []
-    limit = 1.5 / float(rate_hz)
-    return [(int(tick[i]), float(t[i])) for i in range(len(t) - 1) if t[i + 1] - t[i] > limit]
-
-
-def _detect_by_skip(found: Detection, skips: Sequence[tuple[int, float]],
-                    horizon_s: float) -> None:
-    """A stalled control tick is also revealed by the deadline it made the loop skip, which
-    the tick table records whatever the events say (the overrun warning is rate-limited: an
-    overrun the host caused just before can hold it back)."""
-    skip = next(((k, t) for k, t in skips if k >= found.tick and t - found.t <= horizon_s),
-                None)
-    if skip is None or (found.after_ticks is not None
-                        and found.after_ticks <= skip[0] - found.tick):
-        return
-    found.by = "overrun: a skipped deadline in the tick table"
-    found.after_ticks = skip[0] - found.tick
-    found.after_s = round(skip[1] - found.t, 6)
-
-
 def audit_run(run_dir: str | Path, horizon_s: float = WATCH_HORIZON_S) -> RunAudit:
     """Read a run directory: its status, whether the ``tick`` column of its tick table runs
     0, 1, 2... with no gap, how many rows are missing against ``metrics.json``'s ``ticks``,
     which files are missing, and for each ``fault_injected`` event the first later event (within
     ``horizon_s`` [s]) that reveals it: ``fault_detected``, a ``device_error`` of its device,
-    an overrun warning or a skipped deadline for a stalled tick, or the run's stop."""
+    an overrun warning for a stalled tick, or the run's stop."""
     run = Path(run_dir)
     table = ticks_path(run)
     missing = [name for name in RUN_FILES if not (run / name).is_file()
                and not (name == TICKS_PARQUET and table.is_file())]
     metrics = read_metrics(run)
-    columns = read_ticks(table) if table.is_file() else {}
-    ticks = [int(tick) for tick in columns.get("tick", ())]
-    skips = _skipped_deadlines(columns, metrics.get("rate_hz"))
+    ticks = [int(tick) for tick in read_ticks(table)["tick"]] if table.is_file() else []
     contiguous = ticks == list(range(len(ticks)))
     expected = int(metrics.get("ticks", ticks[-1] + 1 if ticks else 0))
     gaps = sum(max(0, b - a - 1) for a, b in zip(ticks, ticks[1:], strict=False))
@@ -550,8 +523,6 @@ def audit_run(run_dir: str | Path, horizon_s: float = WATCH_HORIZON_S) -> RunAud
                 found.after_ticks = int(later["tick"]) - found.tick
                 found.after_s = round(float(later["t"]) - found.t, 6)
                 break
-        if found.target == "controller":
-            _detect_by_skip(found, skips, horizon_s)
         faults.append(found)
     stops = [float(e["t"]) for e in events
              if e.get("kind") in _STOP_EVENTS and e.get("status") not in (None, "completed")]

@@ -64,40 +64,49 @@ def run_bench(config: Config, options: RunOptions | None = None) -> int:
     layout = row_layout(config)
     recorder = RunRecorder(run_dir, layout.names, background=True, units=layout.units,
                            csv=record_spec(config.sections).csv)
-    recorder.write_config(to_yaml(config))
-    dashboard = _dashboard(config, options.no_live)
-    supervisor = Supervisor(config, settings, duration, recorder, options.faults,
-                            on_snapshot=dashboard.update if dashboard is not None else None)
-
-    def on_sigint(signum: int, frame: FrameType | None) -> None:
-        supervisor.interrupt()
-
-    def on_sigterm(signum: int, frame: FrameType | None) -> None:
-        supervisor.interrupt("terminated by SIGTERM")
-
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    previous_term = signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        outcome = supervisor.run()
-    except BaseException:
+        recorder.write_config(to_yaml(config))
+        dashboard = _dashboard(config, options.no_live)
+        supervisor = Supervisor(config, settings, duration, recorder, options.faults,
+                                on_snapshot=dashboard.update if dashboard is not None else None)
+
+        def on_sigint(signum: int, frame: FrameType | None) -> None:
+            supervisor.interrupt()
+
+        def on_sigterm(signum: int, frame: FrameType | None) -> None:
+            supervisor.interrupt("terminated by SIGTERM")
+
+        previous = signal.signal(signal.SIGINT, on_sigint)
+        previous_term = signal.signal(signal.SIGTERM, on_sigterm)
+        try:
+            outcome = supervisor.run()
+        except BaseException:
+            if dashboard is not None:
+                dashboard.stop()
+            raise
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            signal.signal(signal.SIGTERM, previous_term)
+        metrics = bench_metrics(config, settings, duration, outcome, supervisor.kept_columns)
         if dashboard is not None:
+            if supervisor.last_snapshot:
+                dashboard.update(final_snapshot(supervisor.last_snapshot, metrics), force=True)
             dashboard.stop()
+        recorder.event("finished", int(metrics["ticks"]), float(metrics["duration_s"]),
+                       source="supervisor", status=outcome.status, reason=outcome.reason)
+        problem = recorder.finish(metrics)
+        if not options.no_figures:
+            _draw_figures(run_dir)
+        _report(outcome, metrics, run_dir)
+    except BaseException:
+        recorder.close()   # the writer process and the files, whatever went wrong
         raise
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        signal.signal(signal.SIGTERM, previous_term)
-    metrics = bench_metrics(config, settings, duration, outcome, supervisor.kept_columns)
-    if dashboard is not None:
-        if supervisor.last_snapshot:
-            dashboard.update(final_snapshot(supervisor.last_snapshot, metrics), force=True)
-        dashboard.stop()
-    recorder.event("finished", int(metrics["ticks"]), float(metrics["duration_s"]),
-                   source="supervisor", status=outcome.status, reason=outcome.reason)
-    recorder.finish(metrics)
-    if not options.no_figures:
-        _draw_figures(run_dir)
-    _report(outcome, metrics, run_dir)
-    return 0 if outcome.status == RunStatus.COMPLETED else (outcome.exit_code or 1)
+    if outcome.status != RunStatus.COMPLETED:
+        return outcome.exit_code or 1   # a tick table lost mid-run is its reason already
+    if problem is not None:   # the run completed, but its table could not be finished
+        _say(f"error: {problem}")
+        return 1
+    return 0
 
 
 def final_snapshot(last: Mapping[str, Any], metrics: Mapping[str, Any]) -> dict[str, Any]:

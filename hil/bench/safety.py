@@ -14,13 +14,16 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from drivers.base import Device
+from drivers.contracts import Drive
 from hil.bench.layout import DEVICE_SIGNALS
 
 SETTLED = {"speed_rad_s": 2.1, "angle_rad": 0.01}
-"""How close to zero a reported signal must be for its device to count as safe [SI units]. The
-speed is a SINAMICS drive's standstill threshold (p1226, 20 rpm by default): below it OFF1 has
-ended and the pulses are off, so what is left is a shaft coasting with no torque (waiting for it
-to coast from 2 to 1 rad/s took 1.7 s of every run's end)."""
+"""How close to zero a reported signal must be for its device to count as safe [SI units]. A
+drive (:class:`drivers.contracts.Drive`) must also report its pulses off (not "operation
+enabled"): OFF1 has ended, and what turns is a shaft coasting with no torque. 2.1 rad/s is a
+SINAMICS drive's standstill threshold (p1226, 20 rpm by default); the emulated V90 switches off
+below 1.57 rad/s. (Waiting for the coasting shaft to reach 1 rad/s took 1.7 s of every run's
+end.)"""
 
 SAFE_TRIES = 3
 """Attempts at the safe-state command of a device whose link was not known dead."""
@@ -37,6 +40,13 @@ def _signal_of(name: str, device: Device) -> str | None:
     if signal_name in device.feedback_signals:
         return signal_name
     return next((s for s in device.feedback_signals if s in SETTLED), None)
+
+
+def _settled(device: Device, signal_name: str | None, reading: Mapping[str, float]) -> bool:
+    """Whether ``reading`` shows ``device`` in its safe state (see :data:`SETTLED`)."""
+    if isinstance(device, Drive) and reading.get("operation_enabled"):
+        return False
+    return signal_name is None or abs(reading.get(signal_name, 0.0)) <= SETTLED[signal_name]
 
 
 def make_safe(devices: Mapping[str, Device], failed: set[str], timeout_s: float,
@@ -75,7 +85,7 @@ def make_safe(devices: Mapping[str, Device], failed: set[str], timeout_s: float,
                 waiting.discard(name)
                 continue
             outcome[name]["reading"] = reading
-            if signal_name is None or abs(reading.get(signal_name, 0.0)) <= SETTLED[signal_name]:
+            if _settled(device, signal_name, reading):
                 outcome[name]["settled"] = True
                 waiting.discard(name)
         if not waiting or time.monotonic() > deadline:

@@ -122,6 +122,8 @@ class Supervisor:
         if writer_pid is not None:  # the tick table's writer process (the started event's)
             self._pids["writer"] = writer_pid
         self._flushed_at = time.monotonic()
+        self._table_error: str | None = None
+        """Why the tick table could not be written (its writer died), once it could not."""
         self._fallback_done = False
         self._started = False
         self._controller_hung = False
@@ -398,12 +400,18 @@ class Supervisor:
         if ring is None:
             return
         rows = ring.drain()
-        for row in rows:
-            self.recorder.tick(row)
-        now = time.monotonic()
-        if now - self._flushed_at >= FLUSH_S:  # crash safety: rows reach the OS this often
-            self.recorder.ticks.flush()
-            self._flushed_at = now
+        if self._table_error is None:
+            try:
+                for row in rows:
+                    self.recorder.tick(row)
+                now = time.monotonic()
+                if now - self._flushed_at >= FLUSH_S:  # crash safety: rows reach the OS
+                    self.recorder.ticks.flush()
+                    self._flushed_at = now
+            except OSError as err:   # the writer died: stop, the rows stay for the metrics
+                self._table_error = str(err)
+                self.event("tick_table_lost", error=str(err))
+                self.request_stop(Stop.FAULT, f"the tick table could not be written: {err}")
         if not rows:
             return
         self._last_row = rows[-1]

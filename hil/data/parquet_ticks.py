@@ -263,10 +263,16 @@ def _read_exactly(stream: IO[bytes], n: int) -> bytes:
     return b"".join(chunks)
 
 
+def _end_on_sigterm(signum: int, frame: object) -> None:
+    raise SystemExit(0)   # unwinds through the child's finally, which writes the footer
+
+
 def _child(path: str) -> None:
     """Entry point of :class:`BackgroundParquetWriter`'s child: frames on stdin, the file at
     ``path``; the footer when the pipe closes, whatever closed it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when the table ends
+    # SIGTERM (a service manager stopping everything) ends the table as EOF does: footer first
+    signal.signal(signal.SIGTERM, _end_on_sigterm)
     stdin = os.fdopen(0, "rb", buffering=1 << 20)
     writer: ParquetTickWriter | None = None
     status = UNFINISHED

@@ -396,10 +396,18 @@ class RunRecorder(_Closing):
         if hasattr(self.ticks, "set_config"):
             self.ticks.set_config(yaml_text)
 
-    def finish(self, metrics: Mapping[str, Any]) -> None:
-        """Close the tick table and the event log, then write ``metrics.json``."""
-        self.close(metrics.get("status"))
-        write_json(self.run_dir / METRICS_FILE, metrics)
+    def finish(self, metrics: Mapping[str, Any]) -> str | None:
+        """Close the tick table and the event log, then write ``metrics.json`` -- also when
+        the table could not be finished (its writer died) or exported: that sentence is then
+        in ``metrics.json`` at ``recording_error`` and returned (None when all went well)."""
+        problem = None
+        try:
+            self.close(metrics.get("status"))
+        except OSError as err:
+            problem = f"the tick table of {self.run_dir} could not be finished: {err}"
+        write_json(self.run_dir / METRICS_FILE,
+                   metrics if problem is None else {**metrics, "recording_error": problem})
+        return problem
 
     def close_ticks(self, status: str | None = None) -> None:
         """Close the tick table (a Parquet one records ``status``; with ``csv``, then export
@@ -412,7 +420,10 @@ class RunRecorder(_Closing):
             from hil.data.parquet_ticks import export_csv
 
             self._csv = False
-            export_csv(self.run_dir)
+            try:
+                export_csv(self.run_dir)
+            except Exception as err:  # noqa: BLE001 - pyarrow's errors are not all OSError
+                raise OSError(f"ticks.csv could not be exported: {err}") from err
 
     def close(self, status: str | None = None) -> None:
         """Flush and close the files; idempotent."""

@@ -98,6 +98,8 @@ class PeriodicClock:
             self.cycle += missed
             next_deadline = self.t0 + self.cycle * self.period_s
             self._count_overrun(missed, now)
+        elif self._missed_since_warning and now - self._warned_at >= self.warn_interval_s:
+            self._warn(now)   # the overruns a recent warning held back, once it may speak
         self.deadline = next_deadline
         return self._sleep_until(next_deadline)
 
@@ -110,13 +112,18 @@ class PeriodicClock:
         self.overruns += 1
         self.missed_cycles += missed
         self._missed_since_warning += missed
-        if self.on_overrun is not None and now - self._warned_at >= self.warn_interval_s:
+        if now - self._warned_at >= self.warn_interval_s:
+            self._warn(now)
+
+    def _warn(self, now: float) -> None:
+        """Report the cycles skipped since the last warning (at most one per
+        ``warn_interval_s``)."""
+        missed, self._missed_since_warning, self._warned_at = self._missed_since_warning, 0, now
+        if self.on_overrun is not None:
             rate_hz = 1.0 / self.period_s
             message = (f"overrun: the loop missed its {rate_hz:g} Hz rate, "
-                       f"{self._missed_since_warning} cycle(s) skipped since the last warning "
+                       f"{missed} cycle(s) skipped since the last warning "
                        f"({self.missed_cycles} in all)")
-            self._warned_at = now
-            self._missed_since_warning = 0
             self.on_overrun(message, self.ticks, self.missed_cycles)
 
     def _sleep_until(self, deadline: float) -> float:

@@ -29,6 +29,9 @@ from types import TracebackType
 MAX_PAUSES = 100_000
 """The witness keeps at most this many pauses (the first ones)."""
 
+START_TIMEOUT_S = 30.0
+"""How long :meth:`PauseWitness.start` waits for the child to be watching [s]."""
+
 
 def cpus_other_than(cpu: int | None) -> frozenset[int] | None:
     """The CPUs this process may run on except ``cpu`` (None when that leaves none, or when
@@ -50,6 +53,7 @@ def _watch(period_s: float, threshold_s: float, fifo_priority: int | None,
         with contextlib.suppress(OSError, AttributeError):
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo_priority))
     pauses: list[tuple[float, float]] = []
+    report.send("watching")
     prev = time.monotonic()
     while not stop.poll():
         time.sleep(period_s)
@@ -85,8 +89,10 @@ class PauseWitness:
         return None if self._process is None else self._process.pid
 
     def start(self) -> PauseWitness:
-        """Start watching (returns once the child runs)."""
-        ctx = mp.get_context("fork")
+        """Start watching (returns once the child watches). The child is spawned, not forked:
+        a fork would inherit this process's descriptors, such as the write end of a tick
+        table writer's pipe, and hold them open while it lives."""
+        ctx = mp.get_context("spawn")
         stop_rx, self._stop = ctx.Pipe(duplex=False)
         self._report, report_tx = ctx.Pipe(duplex=False)
         self._process = ctx.Process(target=_watch, name="hil-pause-witness", daemon=True,
@@ -95,6 +101,13 @@ class PauseWitness:
         self._process.start()
         stop_rx.close()
         report_tx.close()
+        try:
+            watching = self._report.poll(START_TIMEOUT_S) and self._report.recv() == "watching"
+        except (EOFError, OSError):   # the child died starting
+            watching = False
+        if not watching:
+            self.stop()
+            raise RuntimeError(f"the pause witness did not start within {START_TIMEOUT_S:g} s")
         return self
 
     def stop(self, timeout_s: float = 10.0) -> list[tuple[float, float]]:
