@@ -156,3 +156,33 @@ def test_the_shipped_bench_config_gives_its_device_limits_to_the_allocation() ->
     alloc = build_allocation(config)
     assert (alloc.max_speed_rad_s, alloc.max_angle_rad) == (200.0, 0.4)
     assert alloc.speed_setpoint(1e6) == 200.0 and alloc.angle_setpoint(-1e6, 1.0) == -0.4
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"max_speed_rad_s": 0.0}, "allocation max_speed_rad_s must be a positive finite number, "
+                               "got 0.0"),
+    ({"max_angle_rad": 0.0}, "allocation max_angle_rad must be a positive finite number, "
+                             "got 0.0"),
+    # only the speed limit may be infinite (no limit but the drive's)
+    ({"max_angle_rad": math.inf}, "allocation max_angle_rad must be a positive finite number, "
+                                  "got inf"),
+    ({"max_speed_rad_s": -math.inf}, "allocation max_speed_rad_s must be a positive finite "
+                                     "number, got -inf"),
+])
+def test_a_limit_that_is_not_positive_and_finite_is_refused_naming_it(
+        kwargs: dict[str, float], message: str) -> None:
+    with pytest.raises(ValueError) as err:
+        Allocation(**kwargs)  # type: ignore[arg-type]
+    assert str(err.value) == message
+    assert Allocation(max_speed_rad_s=math.inf).max_speed_rad_s == math.inf
+
+
+def test_the_forward_maps_use_the_allocation_s_own_propeller_and_rudder() -> None:
+    """T = rho D^4 K_T n|n| (1 - t_d) at D = 0.25 m (not the default 0.20 m), n = 150 / 2 pi;
+    N = 1/2 rho A C_La x_r u|u| delta at A = 0.1 m^2 (values as in the physics test)."""
+    alloc = Allocation(PropellerParams(diameter_m=0.25), RudderParams(area_m2=0.1))
+    n = 150.0 / (2 * math.pi)
+    assert alloc.thrust_n(150.0) == pytest.approx(1025.0 * 0.25**4 * 0.33 * n * n * 0.9,
+                                                  rel=1e-12)
+    assert alloc.yaw_moment_nm(0.2, 1.0) == pytest.approx(0.5 * 1025.0 * 0.1 * 2.1 * 0.9 * 0.2,
+                                                          rel=1e-12)

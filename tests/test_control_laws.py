@@ -312,7 +312,7 @@ def test_eso_response_to_a_disturbance_step_is_the_double_pole_closed_form(w: fl
         assert eso.x_hat == pytest.approx(x - big_d * t * exp(-w * t), abs=1e-12)
 
 
-@pytest.mark.parametrize(("k", "gamma"), [(50.0, 1.0), (20.0, 0.2), (0.0, 0.5)])
+@pytest.mark.parametrize(("k", "gamma"), [(50.0, 1.0), (20.0, 0.2), (0.5, 1.0), (0.0, 0.5)])
 def test_compensator_step_response_is_the_first_order_closed_form(k: float,
                                                                   gamma: float) -> None:
     """chi' = -k chi + gamma e for a constant e from chi = 0: chi = gamma e (1 - e^{-kt}) / k,

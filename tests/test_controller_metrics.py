@@ -4,11 +4,12 @@ of its test from the definitions in docs/controller.md section 12."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
 
-from controller.metrics import compute_metrics
+from controller.metrics import compute_metrics, mse_window
 from plant.params import InputLimits
 
 LIMITS = InputLimits(tau_u_min=0.0, tau_u_max=500.0, tau_r_min=-400.0, tau_r_max=400.0)
@@ -84,3 +85,19 @@ def test_a_run_ended_before_the_window_uses_the_whole_run() -> None:
     assert m["mse_window_reason"] == ("the whole run: it ended at 4.00 s, before the configured "
                                       "window [50, 200] s began")
     assert m["mse_u"] == pytest.approx((1 + 0.25 + 0 + 0.25 + 1) / 5, rel=1e-12)
+
+
+def test_a_run_of_one_tick_has_no_mse_and_says_why_without_a_warning() -> None:
+    one = {name: column[:1] for name, column in series().items()}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # no "mean of empty slice" from numpy
+        m = compute_metrics(one, LIMITS, (1.0, 3.0), 1.0)
+    assert m["mse_window_ticks"] == 0
+    assert m["mse_window_reason"] == "none: the run has 1 tick(s), fewer than 2"
+    assert all(math.isnan(m[k]) for k in ("mse_p", "mse_y", "mse_a", "mse_u", "mse_r"))
+
+
+def test_an_empty_run_has_an_empty_window_at_zero() -> None:
+    window, reason, mask = mse_window(np.array([]), (1.0, 3.0))
+    assert window == (0.0, 0.0) and mask.size == 0
+    assert reason == "none: the run has 0 tick(s), fewer than 2"

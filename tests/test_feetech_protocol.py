@@ -149,3 +149,62 @@ def test_a_false_header_that_passes_its_checksum_does_not_hide_the_next_frame() 
     assert sms.decode_packet(false_prefix + b"\xff").params == b"\x0b\x10\x00"
     found = [p.encode() for p in sms.StreamDecoder().feed(false_prefix + sms.ping(9))]
     assert found == [false_prefix + b"\xff", sms.ping(9)]
+
+
+LONGEST = bytes.fromhex("FF FF 01 FA 03") + bytes(248) + b"\x01"  # LEN 250: 1 + FA + 3 = FE
+
+
+def test_the_longest_frame_and_the_broadcast_id_are_accepted_and_no_more() -> None:
+    assert sms.encode_packet(1, 3, bytes(248)) == LONGEST
+    assert sms.decode_packet(LONGEST) == sms.Packet(1, 3, bytes(248))
+    with pytest.raises(ValueError) as err:
+        sms.encode_packet(1, 3, bytes(249))
+    assert str(err.value) == "too many parameters for one frame: 249"
+    assert sms.encode_packet(0xFE, 5) == bytes.fromhex("FF FF FE 02 05 FA")
+    with pytest.raises(ValueError) as err:
+        sms.encode_packet(0xFF, 1)
+    assert str(err.value) == "servo id must be 0..254, got 255"
+
+
+@pytest.mark.parametrize(("frame", "error", "message"), [
+    ("00 00 00 00 00 00 00 00 00", sms.FrameError, "not a frame: 00 00 00 00 00 00 00 00"),
+    ("FF FF FF 02 01 FD", sms.FrameError, "impossible id 255 or length 2"),  # CHK good
+    ("FF FF 01 01 FD FF", sms.FrameError, "impossible id 1 or length 1"),
+    ("FF FF 01 FB 03 00", sms.FrameError, "impossible id 1 or length 251"),
+    ("FF FF 03 02 01 F9 00", sms.FrameError, "frame of 7 bytes but LEN says 6"),
+    ("FF FF 03 02 01 FA", sms.ChecksumError, "checksum 0xfa, expected 0xf9"),
+])
+def test_a_bad_frame_is_refused_with_its_type_and_sentence(
+        frame: str, error: type[Exception], message: str) -> None:
+    with pytest.raises(error) as err:
+        sms.decode_packet(bytes.fromhex(frame))
+    assert type(err.value) is error and str(err.value) == message
+
+
+def test_sign_magnitude_edges() -> None:
+    assert sms.to_sign_magnitude(0, 15) == 0          # no negative zero
+    assert sms.to_sign_magnitude(1, 15) == 1
+    assert sms.to_sign_magnitude(-1023, 10) == 0x7FF
+    with pytest.raises(ValueError) as err:
+        sms.to_sign_magnitude(-1024, 10)
+    assert str(err.value) == "-1024 does not fit a sign-magnitude field with sign bit 10"
+
+
+def test_status_defaults_to_no_error_and_no_parameters() -> None:
+    assert sms.status(1) == bytes.fromhex("FF FF 01 02 00 FC")   # the vendor's ping reply
+
+
+def test_sync_write_edges() -> None:
+    with pytest.raises(ValueError) as err:
+        sms.sync_write(0x2A, {1: b"\x00", 2: b"\x00\x00"})
+    assert str(err.value) == "sync write needs the same number of bytes for every id"
+    assert sms.parse_sync_write(bytes((42, 2))) == (42, {})   # no servo listed
+    assert sms.parse_sync_write(bytes((42, 1, 1, 0x10, 2, 0x20))) == (42, {1: b"\x10",
+                                                                           2: b"\x20"})
+    for params, message in [
+            (b"\x2a", "sync write without address and size"),
+            (bytes((42, 0, 1)), "sync write body of 1 bytes is not a multiple of 1"),
+            (bytes((42, 2, 1, 0x10)), "sync write body of 2 bytes is not a multiple of 3")]:
+        with pytest.raises(sms.FrameError) as ferr:
+            sms.parse_sync_write(params)
+        assert str(ferr.value) == message

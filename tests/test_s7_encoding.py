@@ -287,3 +287,69 @@ def test_the_default_map_has_every_documented_tag_and_no_other() -> None:
         ("plc_heartbeat", 0, "INT"), ("status_word", 2, "WORD"), ("speed_rad_s", 4, "REAL"),
         ("torque_nm", 8, "REAL"), ("fault_code", 12, "WORD"), ("plc_status", 14, "WORD"),
         ("setpoint_rad_s", 16, "REAL")]
+
+
+def test_a_tag_the_block_lacks_is_a_key_error_naming_it() -> None:
+    with pytest.raises(KeyError) as err:
+        default_tag_map().status.tag("depth_m")
+    assert err.value.args == ("depth_m",)
+
+
+def test_the_blocks_of_a_map_know_their_direction() -> None:
+    tags = default_tag_map()
+    assert (tags.command.direction, tags.status.direction) == ("command", "status")
+
+
+@pytest.mark.parametrize(("raw", "message"), [
+    ({"command": {}}, "'tags.command' must be a mapping of tags (name: {db, offset, type})"),
+    ({"status": {"plc_heartbeat": {"db": 11, "offset": 0, "type": "INT"}}},
+     "'tags.status.status_word' must be present (the status block needs it)"),
+    # the first tag names the block's DB; the others must follow it
+    (_status_map(plc_heartbeat={"db": 12, "offset": 0, "type": "INT"}),
+     "'tags.status.status_word.db' must be 12 like the other status tags (one DB per block, so "
+     "a tick is one contiguous transfer), got 11"),
+    # a BOOL in the byte of a WORD overlaps it, whatever its bit
+    (_status_map(word={"db": 11, "offset": 8, "type": "WORD"},
+                 flag={"db": 11, "offset": 8, "type": "BOOL", "bit": 1}),
+     "'tags.status.flag.offset' must be clear of word at DB11.DBW8, got 8"),
+])
+def test_more_bad_maps_are_one_sentence(raw: dict[str, object], message: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        TagMap.from_options(raw, "tags")
+    assert str(err.value) == message
+
+
+def test_a_map_s_bools_share_bytes_and_its_scales_and_bits_reach_the_codec() -> None:
+    """BOOLs DBX8.0, DBX8.3 and DBX9.0, then an INT at DBW10 with scale 0.5: the map is
+    accepted, -3.0 encodes as -6 = FF FA, the bits as 09 01."""
+    tags = TagMap.from_options(_status_map(
+        low={"db": 11, "offset": 8, "type": "BOOL", "bit": 0},
+        flag={"db": 11, "offset": 8, "type": "BOOL", "bit": 3},
+        b9={"db": 11, "offset": 9, "type": "BOOL", "bit": 0},
+        half={"db": 11, "offset": 10, "type": "INT", "scale": 0.5}), "tags")
+    values = {"low": 1.0, "flag": 1.0, "b9": 1.0, "half": -3.0}
+    data = tags.status.encode(values)
+    assert bytes(data[8:12]) == bytes.fromhex("09 01 FF FA")
+    decoded = tags.status.decode(data)
+    assert {name: decoded[name] for name in values} == values
+
+
+def test_a_block_may_start_anywhere_and_span_one_pdu_exactly() -> None:
+    high = {name: {"db": 11, "offset": offset, "type": s7type}
+            for name, offset, s7type in (("plc_heartbeat", 100, "INT"),
+                                         ("status_word", 102, "WORD"),
+                                         ("speed_rad_s", 104, "REAL"))}
+    tags = TagMap.from_options(_status_map(**high), "tags")
+    assert (tags.status.start, tags.status.size) == (100, 8)
+    assert tags.needed_sizes() == {10: 8, 11: 108}
+    full = TagMap.from_options(_status_map(last={"db": 11, "offset": 198, "type": "INT"}),
+                               "tags")   # DB11.DBB0..199: 200 bytes, the limit
+    assert full.status.size == 200
+
+
+def test_blocks_sharing_a_db_need_the_higher_end() -> None:
+    raw = _status_map()
+    raw["command"] = {"pc_heartbeat": {"db": 11, "offset": 20, "type": "INT"},
+                      "control_word": {"db": 11, "offset": 22, "type": "WORD"},
+                      "speed_rad_s": {"db": 11, "offset": 24, "type": "REAL"}}
+    assert TagMap.from_options(raw, "tags").needed_sizes() == {11: 28}   # not the status's 8

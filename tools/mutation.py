@@ -42,6 +42,7 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
         ["drivers/feetech/protocol.py", "drivers/s7/tags.py"],
         # (not the vendor-SDK interop tests: their emulator child fails mutmut's stats run)
         ["tests/test_feetech_protocol.py", "tests/test_feetech_vectors.py",
+         "tests/test_feetech_decoder.py",
          "tests/test_s7_tags.py", "tests/test_s7_encoding.py"]),
     "config": (
         ["hil/config/schema.py", "hil/config/loader.py"],
