@@ -13,8 +13,10 @@ from math import atan, atan2, cos, exp, hypot, pi, sin, sqrt
 import pytest
 
 from controller.backstepping import BacksteppingController
+from controller.base import OUTPUT_FIELDS
 from controller.contract import ControllerSetup
 from controller.filters import CommandFilter, LinearESO, SaturationCompensator
+from controller.guidance import GuidanceOutput
 from controller.proposed import ProposedController
 from controller.sliding_mode import SlidingModeController
 from controller.spec import BacksteppingGains, ProposedGains, SlidingModeGains
@@ -344,3 +346,13 @@ def test_proposed_gains_reach_the_laws() -> None:
         M_U * (-7.0 * (u - 1.5) - f_u(u, 0.0, r) + 7.0 * 0.1), rel=1e-12)
     assert out.tau_r_cmd == pytest.approx(
         M_R * (out.r_c_dot - 11.0 * (r - out.r_c) - f_r(u, 0.0, r) + 11.0 * 0.02), rel=1e-12)
+
+
+def test_an_output_subclass_lists_every_slot_in_order_each_starting_at_zero() -> None:
+    """Defined here, not at import, so that mutation testing sees who builds ``fields``."""
+    class Extra(GuidanceOutput):
+        __slots__ = ("a", "b")
+
+    assert Extra.fields == OUTPUT_FIELDS + ("beta_c", "beta_c_dot", "r_c", "r_c_dot", "a", "b")
+    out = Extra()
+    assert [getattr(out, name) for name in Extra.fields] == [0.0] * (len(OUTPUT_FIELDS) + 6)

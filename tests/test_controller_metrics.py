@@ -94,10 +94,49 @@ def test_a_run_of_one_tick_has_no_mse_and_says_why_without_a_warning() -> None:
         m = compute_metrics(one, LIMITS, (1.0, 3.0), 1.0)
     assert m["mse_window_ticks"] == 0
     assert m["mse_window_reason"] == "none: the run has 1 tick(s), fewer than 2"
-    assert all(math.isnan(m[k]) for k in ("mse_p", "mse_y", "mse_a", "mse_u", "mse_r"))
+    values = [m[k] for k in ("mse_p", "mse_y", "mse_a", "mse_u", "mse_r")]
+    assert all(isinstance(v, float) and math.isnan(v) for v in values)
 
 
 def test_an_empty_run_has_an_empty_window_at_zero() -> None:
     window, reason, mask = mse_window(np.array([]), (1.0, 3.0))
-    assert window == (0.0, 0.0) and mask.size == 0
+    assert window == (0.0, 0.0) and mask.shape == (0,)
     assert reason == "none: the run has 0 tick(s), fewer than 2"
+    window, reason, mask = mse_window(np.array([2.0]), (1.0, 3.0))
+    assert window == (2.0, 2.0) and mask.dtype == np.bool_ and mask.tolist() == [False]
+
+
+def test_a_demand_at_a_limit_is_not_outside_it() -> None:
+    at_limits = series() | {"tau_u_cmd": np.array([0.0, 500.0, 0.0, 500.0, 0.0]),
+                            "tau_r_cmd": np.array([-400.0, 400.0, -400.0, 400.0, 0.0])}
+    m = compute_metrics(at_limits, LIMITS, (1.0, 3.0), 1.0)
+    assert (m["saturated_u_s"], m["saturated_r_s"]) == (0.0, 0.0)
+
+
+def test_a_run_that_reaches_the_window_end_covers_the_window() -> None:
+    m = compute_metrics(series(), LIMITS, (1.0, 4.0), 1.0)   # the last tick is at 4 s
+    assert m["mse_window_reason"] == "the configured window"
+    assert m["mse_window_s"] == (1.0, 4.0) and m["mse_window_ticks"] == 4
+
+
+def test_one_tick_of_the_window_is_not_enough_the_whole_run_is_used() -> None:
+    m = compute_metrics(series(), LIMITS, (4.0, 10.0), 1.0)   # only the tick at 4 s ran
+    assert m["mse_window_s"] == (0.0, 4.0) and m["mse_window_ticks"] == 5
+
+
+def test_a_run_of_two_ticks_before_the_window_is_the_whole_run() -> None:
+    window, reason, mask = mse_window(np.array([0.0, 1.0]), (5.0, 10.0))
+    assert window == (0.0, 1.0) and mask.tolist() == [True, True]
+    assert reason == ("the whole run: it ended at 1.00 s, before the configured window "
+                      "[5, 10] s began")
+
+
+def test_a_run_of_no_tick_has_no_extremes() -> None:
+    empty = {name: column[:0] for name, column in series().items()}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = compute_metrics(empty, LIMITS, (1.0, 3.0), 1.0)
+    keys = ("tau_u_min", "tau_u_max", "tau_r_max_abs", "tau_u_cmd_min", "tau_u_cmd_max",
+            "tau_r_cmd_max_abs", "mse_p", "rms_d_u")
+    assert all(isinstance(v := m[k], float) and math.isnan(v) for k in keys)
+    assert (m["saturated_u_s"], m["mse_window_ticks"]) == (0.0, 0)
