@@ -21,7 +21,7 @@ from controller.proposed import ProposedController
 from controller.sliding_mode import SlidingModeController
 from controller.spec import BacksteppingGains, ProposedGains, SlidingModeGains
 from plant.params import InputLimits, VehicleParams
-from plant.paths import CirclePath, CircleSpec, LinePath, LineSpec
+from plant.paths import CirclePath, CircleSpec, LinePath, LineSpec, PathPoint
 
 P = VehicleParams()
 M_U, M_V, M_R = 215.0, 265.0, 80.0  # m - X_udot, m - Y_vdot, I_z - N_rdot (section 1)
@@ -356,3 +356,51 @@ def test_an_output_subclass_lists_every_slot_in_order_each_starting_at_zero() ->
     assert Extra.fields == OUTPUT_FIELDS + ("beta_c", "beta_c_dot", "r_c", "r_c_dot", "a", "b")
     out = Extra()
     assert [getattr(out, name) for name in Extra.fields] == [0.0] * (len(OUTPUT_FIELDS) + 6)
+
+
+class _AngleCircle:
+    """A circle of R = 2 m about the origin parametrised by its angle, so |dp/dw| = R = 2 (not
+    arc length): at w = 0 the point (2, 0), tangent psi_F = pi/2, kappa = 1/R = 0.5."""
+
+    def eval(self, w: float) -> PathPoint:
+        assert w == 0.0   # the test evaluates only the reset point
+        return PathPoint(2.0, 0.0, 0.0, 2.0, -2.0, 0.0, pi / 2, 0.5, 2.0)
+
+
+def test_kinematic_law_on_a_path_not_parametrised_by_arc_length() -> None:
+    """Vehicle at (2.3, 0.4) heading pi/2 + 0.1, u = 1, v = 0: x_e = 0.4, y_e = -0.3,
+    e_psi = 0.1; w' = (cos 0.1 + k_x x_e) / |dp/dw|, psi_F' = kappa |dp/dw| w' (Eq. 8 and 4
+    with |dp/dw| = 2). After the reset the command filters rest on these commands."""
+    k_x, k_psi, delta = 10.0, 5.0, 3.0
+    ctl = ProposedController(ProposedGains(), setup(_AngleCircle()))  # type: ignore[arg-type]
+    state = (2.3, 0.4, pi / 2 + 0.1, 1.0, 0.0, 0.0)
+    x_e, y_e, e_psi = 0.4, -0.3, 0.1
+    w_dot = (cos(e_psi) + k_x * x_e) / 2.0
+    psi_e = pi / 2 + 0.1 - (pi / 2 - atan(y_e / delta))
+    psi_f_dot = 0.5 * 2.0 * w_dot
+    y_e_dot = sin(e_psi) - psi_f_dot * x_e
+    r_d = -k_psi * psi_e + psi_f_dot - delta * y_e_dot / (delta**2 + y_e**2)
+    ctl.reset(0.0, state, w0=0.0)
+    rest = ctl.output
+    assert (rest.beta_c, rest.beta_c_dot) == (0.0, 0.0)
+    assert rest.r_d == pytest.approx(r_d, rel=1e-12)
+    out = ctl.step(0.0, state)
+    assert out.w_dot == pytest.approx(w_dot, rel=1e-12)
+    assert out.r_d == pytest.approx(r_d, rel=1e-12)
+    assert out.r_c == pytest.approx(r_d, rel=1e-9)     # the r_d filter reset on this r_d
+    assert out.r_d_dot == pytest.approx(0.0, abs=1e-9)  # r_d the same as at the reset
+
+
+def test_r_d_dot_is_the_backward_difference_of_r_d_over_the_tick() -> None:
+    ctl = ProposedController(ProposedGains(), setup(line()))
+    ctl.reset(0.0, (0.0, 1.0, 0.0, 1.0, 0.0, 0.0), w0=0.0)
+    r_d_1 = ctl.step(0.0, (0.0, 1.0, 0.0, 1.0, 0.0, 0.0)).r_d
+    out = ctl.step(DT, (0.0, 1.0, 0.2, 1.0, 0.0, 0.0))   # heading stepped by 0.2 rad
+    assert out.r_d != pytest.approx(r_d_1)
+    assert out.r_d_dot == pytest.approx((out.r_d - r_d_1) / DT, rel=1e-12)
+
+
+def test_a_fresh_observer_is_at_rest_on_zero() -> None:
+    eso = LinearESO(5.0, DT)
+    eso.update(0.0, 0.0)
+    assert (eso.x_hat, eso.d_hat) == (0.0, 0.0)

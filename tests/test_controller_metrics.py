@@ -58,7 +58,8 @@ def test_the_input_extremes_and_saturated_time_are_over_the_whole_run() -> None:
     assert (m["tau_u_cmd_min"], m["tau_u_cmd_max"], m["tau_r_cmd_max_abs"]) == (
         -50.0, 600.0, 900.0)
     assert (m["saturated_u_s"], m["saturated_r_s"]) == (2.0, 2.0)
-    assert compute_metrics(series(), LIMITS, (1.0, 3.0), 0.5)["saturated_u_s"] == 1.0
+    half = compute_metrics(series(), LIMITS, (1.0, 3.0), 0.5)
+    assert (half["saturated_u_s"], half["saturated_r_s"]) == (1.0, 1.0)
 
 
 def test_the_disturbance_rms_and_the_observer_errors_over_the_window() -> None:
@@ -140,3 +141,12 @@ def test_a_run_of_no_tick_has_no_extremes() -> None:
             "tau_r_cmd_max_abs", "mse_p", "rms_d_u")
     assert all(isinstance(v := m[k], float) and math.isnan(v) for k in keys)
     assert (m["saturated_u_s"], m["mse_window_ticks"]) == (0.0, 0)
+
+
+def test_an_estimate_not_recorded_skips_only_its_own_error() -> None:
+    """No d_v_hat: rms_d_v_error is absent, the u and r errors are still there."""
+    partial = {name: column for name, column in series().items() if name != "d_v_hat"}
+    m = compute_metrics(partial, LIMITS, (1.0, 3.0), 1.0)
+    assert "rms_d_v_error" not in m
+    assert m["rms_d_u_error"] == pytest.approx(math.sqrt(0.25 / 3), rel=1e-12)
+    assert m["rms_d_r_error"] == 0.0
