@@ -404,3 +404,24 @@ def test_a_fresh_observer_is_at_rest_on_zero() -> None:
     eso = LinearESO(5.0, DT)
     eso.update(0.0, 0.0)
     assert (eso.x_hat, eso.d_hat) == (0.0, 0.0)
+
+
+def test_a_fresh_command_filter_is_at_rest_on_zero() -> None:
+    f = CommandFilter(0.9, 10.0, DT)
+    f.update(0.0)
+    assert (f.s1, f.s2) == (0.0, 0.0)
+
+
+def test_the_first_step_without_a_reset_resets_at_w_0() -> None:
+    """A controller stepped without ``reset`` resets itself on that tick with the virtual
+    target at w = 0: the same output as an explicit reset (line test: r_d = -5 pi/4 - ...,
+    so the r_d filter must rest on it, not on 0)."""
+    state = (2.0, 3.0, 0.0, 1.0, 0.0, 0.0)
+    implicit = ProposedController(ProposedGains(), setup(line())).step(0.0, state)
+    explicit_ctl = ProposedController(ProposedGains(), setup(line()))
+    explicit_ctl.reset(0.0, state)
+    explicit = explicit_ctl.step(0.0, state)
+    assert implicit.w == 0.0 and implicit.x_e == pytest.approx(2.0, abs=1e-12)
+    assert implicit.r_c == pytest.approx(implicit.r_d, rel=1e-9)
+    assert [getattr(implicit, n) for n in implicit.fields] == [
+        getattr(explicit, n) for n in explicit.fields]
