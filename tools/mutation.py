@@ -37,7 +37,8 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
         ["plant/*"],
         ["tests/test_plant_model.py", "tests/test_plant_paths.py", "tests/test_propeller.py",
          "tests/test_rudder.py", "tests/test_control_laws.py",
-         "tests/test_closed_loop_science.py"]),
+         "tests/test_closed_loop_science.py", "tests/test_disturbances.py",
+         "tests/test_sensors.py", "tests/test_allocation.py"]),
     "codecs": (
         ["drivers/feetech/protocol.py", "drivers/s7/tags.py"],
         # (not the vendor-SDK interop tests: their emulator child fails mutmut's stats run)
