@@ -12,6 +12,7 @@ from plant.frames import path_errors, wrap_angle
 from plant.paths import (
     CircleSpec,
     LineSpec,
+    Path,
     PathPoint,
     PathSpec,
     SinusoidSpec,
@@ -37,7 +38,7 @@ def samples(name: str) -> np.ndarray:
 
 
 def fd(path: object, w: float) -> tuple[PathPoint, PathPoint, PathPoint]:
-    return path.eval(w - H), path.eval(w), path.eval(w + H)  # type: ignore[attr-defined]
+    return path.eval(w - H), path.eval(w), path.eval(w + H)
 
 
 @pytest.mark.parametrize("name", SPECS)
@@ -101,3 +102,46 @@ def test_heading_error_is_wrapped() -> None:
     p = build_path(PathSpec(type="line", line=LineSpec(0.0, 0.0, math.pi - 0.05))).eval(0.0)
     e_psi = path_errors((0.0, 0.0, -math.pi + 0.05, 1.0, 0.0, 0.0), p)[2]
     assert e_psi == pytest.approx(0.1)
+
+
+def _waypoints(*points: tuple[float, float]) -> Path:
+    return build_path(PathSpec(type="waypoints", waypoints=WaypointsSpec(tuple(points))))
+
+
+def test_collinear_waypoints_are_their_line_inside_and_beyond_both_ends() -> None:
+    """(0, 0), (1, 0), (3, 0): chord length w = x, and a natural spline reproduces linear data,
+    so the path is the x axis at unit speed everywhere, its straight continuations included."""
+    path = _waypoints((0, 0), (1, 0), (3, 0))   # three points are enough
+    for w in (-5.0, -0.5, 0.0, 0.5, 1.0, 2.0, 3.0, 3.5, 10.0):
+        p = path.eval(w)
+        assert (p.x, p.y, p.dx, p.dy) == pytest.approx((w, 0.0, 1.0, 0.0), abs=1e-12)
+        assert (p.psi_F, p.kappa, p.speed) == pytest.approx((0.0, 0.0, 1.0), abs=1e-12)
+
+
+def test_a_three_point_natural_spline_written_out() -> None:
+    """(0, 0), (1, 1), (2, 0): both chords h = sqrt 2; x = w / h (linear data); y natural
+    cubic with M0 = M2 = 0, (2h/3) M1 = -2/h so M1 = -3/h^2, y'(0) = 1/h - h M1 / 6 = 3/(2h),
+    on the first segment y = 3w/(2h) - w^3/(2h^3); by symmetry the same from the far end.
+    Outside [0, 2h] straight along the end tangents (zero curvature at a natural end)."""
+    h = math.sqrt(2.0)
+    path = _waypoints((0, 0), (1, 1), (2, 0))
+    start = path.eval(0.0)
+    assert (start.dx, start.dy, start.kappa) == pytest.approx((1 / h, 1.5 / h, 0.0), abs=1e-12)
+    y_half = 1.5 * 0.5 / h - 0.5**3 / (2 * h**3)
+    for w in (0.5, 2 * h - 0.5):
+        assert path.eval(w).y == pytest.approx(y_half, rel=1e-12)
+    before = path.eval(-1.0)
+    assert (before.x, before.y) == pytest.approx((-1 / h, -1.5 / h), abs=1e-12)
+    beyond = path.eval(2 * h + 1.0)
+    assert (beyond.x, beyond.y) == pytest.approx((2 + 1 / h, -1.5 / h), abs=1e-12)
+
+
+@pytest.mark.parametrize(("points", "message"), [
+    (((0, 0), (1, 1)), "waypoints need at least 3 (x, y) points"),
+    (((0, 0), (1, 1), (1, 1), (2, 0)), "consecutive waypoints must be distinct"),
+])
+def test_bad_waypoints_are_refused_in_one_sentence(points: tuple[tuple[float, float], ...],
+                                                   message: str) -> None:
+    with pytest.raises(ValueError) as err:
+        _waypoints(*points)
+    assert str(err.value) == message
