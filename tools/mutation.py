@@ -47,7 +47,7 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
          "tests/test_s7_tags.py", "tests/test_s7_encoding.py"]),
     "config": (
         ["hil/config/schema.py", "hil/config/loader.py"],
-        ["tests/test_config.py"]),
+        ["tests/test_config.py", "tests/test_config_tree.py"]),
 }
 
 
