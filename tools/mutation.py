@@ -57,14 +57,14 @@ def mutmut_section(files: list[str], tests: list[str]) -> str:
     return ("\n[tool.mutmut]\n"
             f"source_paths = {json.dumps(list(SOURCES))}\n"
             f"only_mutate = {json.dumps(files)}\n"
-            "also_copy = [\"bench_configs\"]\n"
+            "also_copy = [\"bench_configs\", \"docs\"]\n"
             f"pytest_add_cli_args_test_selection = {json.dumps(present)}\n"
             "pytest_add_cli_args = [\"-p\", \"no:randomly\", \"-q\", \"-x\"]\n")
 
 
 def prepare(work: Path, files: list[str], tests: list[str]) -> None:
     """Copy the project's sources, tests and pyproject (with the mutmut section) to ``work``."""
-    for name in (*SOURCES, "tests", "bench_configs"):
+    for name in (*SOURCES, "tests", "bench_configs", "docs"):  # docs: the generated reference
         shutil.copytree(ROOT / name, work / name,
                         ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
     text = (ROOT / "pyproject.toml").read_text()
