@@ -3,6 +3,7 @@ telegram monitoring stopping the propeller when every hil process is killed."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -82,6 +83,7 @@ def test_sigkill_of_hil_run_leaves_the_v90_to_its_telegram_monitoring(tmp_path: 
     options = yaml.safe_load(config.read_text())["devices"]["propeller"]["emulator"]
     drive = EmulatorProcess("v90-modbus", "propeller", options)   # the drive outlives hil
     url = drive.start()
+    segments: list[str] = []
     out = tmp_path / "kill"
     process = subprocess.Popen([HIL, "run", str(config), "--out", str(out), "--no-live",
                                 "--no-figures", "--duration", "60", "--set",
@@ -97,7 +99,8 @@ def test_sigkill_of_hil_run_leaves_the_v90_to_its_telegram_monitoring(tmp_path: 
             time.sleep(0.05)   # polling the run's progress, with a deadline
         assert process.poll() is None, process.communicate()[1]
         events = read_events(out / "events.jsonl")
-        pids = next(e for e in events if e["kind"] == "started")["pids"]
+        started = next(e for e in events if e["kind"] == "started")
+        pids, segments = started["pids"], started["shm"]
         running = drive.call("snapshot")
         # the whole PC side dies at once (one signal to its process group: no process of it
         # lives on to command the safe state)
@@ -125,3 +128,6 @@ def test_sigkill_of_hil_run_leaves_the_v90_to_its_telegram_monitoring(tmp_path: 
             process.kill()
             process.communicate()
         drive.close()
+        for name in segments:  # the run's resource tracker died with its group
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(f"/dev/shm/{name}")
