@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hil.data.record import write_json
@@ -38,3 +39,23 @@ def test_the_run_directory_doc_defines_each_status(status: RunStatus) -> None:
     doc = (ROOT / "docs" / "run-directory.md").read_text(encoding="utf-8")
     section = doc.split("## Run status", 1)[1].split("\n## ", 1)[0]
     assert re.search(rf"^\| `{status.value}` \|", section, re.MULTILINE), status
+
+
+def test_the_true_state_s_path_errors_are_rebuilt_in_the_path_frame() -> None:
+    """Written by hand: (0, 1) beside the point (0, 0) on a path heading east is 1 m to its
+    left; (1, 1) beside a path heading north is 1 m along it and 1 m to its right; headings
+    wrap into [-pi, pi) as the controller's do."""
+    from math import pi
+
+    from hil.data.rebuild import true_errors
+
+    columns = {"x": np.array([0.0, 1.0, 0.0]), "y": np.array([1.0, 1.0, 0.0]),
+               "x_F": np.zeros(3), "y_F": np.zeros(3),
+               "psi_F": np.array([0.0, pi / 2, -3.0]), "psi": np.array([0.0, pi / 2, 3.0]),
+               "psi_d": np.array([0.5, 0.0, 3.0 - pi]), "x_e": np.full(3, 9.0)}
+    errors = true_errors(columns)
+    assert errors["x_e"] == pytest.approx([0.0, 1.0, 0.0], abs=1e-12)
+    assert errors["y_e"] == pytest.approx([1.0, -1.0, 0.0], abs=1e-12)
+    assert errors["e_psi"] == pytest.approx([0.0, 0.0, 6.0 - 2 * pi], abs=1e-12)
+    assert errors["psi_e"] == pytest.approx([-0.5, pi / 2, -pi], abs=1e-12)
+    assert columns["x_e"][0] == 9.0   # the table given is left as it was

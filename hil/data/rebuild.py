@@ -44,9 +44,14 @@ def true_errors(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     dx, dy = columns["x"] - columns["x_F"], columns["y"] - columns["y_F"]
     columns["x_e"] = c * dx + s * dy
     columns["y_e"] = -s * dx + c * dy
-    columns["e_psi"] = np.angle(np.exp(1j * (columns["psi"] - columns["psi_F"])))
-    columns["psi_e"] = np.angle(np.exp(1j * (columns["psi"] - columns["psi_d"])))
+    columns["e_psi"] = _wrap(columns["psi"] - columns["psi_F"])
+    columns["psi_e"] = _wrap(columns["psi"] - columns["psi_d"])
     return columns
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    """Angles [rad] wrapped into [-pi, pi): :func:`plant.frames.wrap_angle` on arrays."""
+    return np.asarray((a + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 def sim_metrics(scenario: Any, ticks: Mapping[str, np.ndarray]) -> dict[str, Any]:
