@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, cast
 
 from hil.bench.actuation import actuator_physics
 from hil.bench.child import enter_child
-from hil.bench.layout import WORDS, BenchJob, ProcState
+from hil.bench.layout import WORDS, BenchJob, ProcState, sensors_modelled
 from hil.realtime.clock import (
     PeriodicClock,
     RealtimeRequest,
@@ -94,8 +94,8 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
         lock_memory=rt.lock_memory, timer_slack=True), who="plant")
 
     state = scenario.plant.initial.state()
-    sensors = (None if scenario.plant.sensors.exact
-               else Sensors(scenario.plant.sensors, dt, state))
+    sensors = (Sensors(scenario.plant.sensors, dt, state) if sensors_modelled(job.config)
+               else None)
     measure = sensors.measure if sensors is not None else _exact
     measured = measure(0, state)
     out = array("d", bytes(8 * len(STATE)))

@@ -52,52 +52,16 @@ def run_bench(config: Config, options: RunOptions | None = None) -> int:
     ``duration_s`` (``--duration`` already applied) at ``controller.rate_hz``; returns the exit
     code."""
     options = options or RunOptions()
-    settings = config.bench
-    duration = config.scenario.duration_s
     if options.out:
         run_dir = Path(options.out)
         run_dir.mkdir(parents=True, exist_ok=True)
     else:
         run_dir = make_run_dir(RUNS_DIR, config.name)
-    from hil.config.loader import to_yaml
-
     layout = row_layout(config)
     recorder = RunRecorder(run_dir, layout.names, background=True, units=layout.units,
                            csv=record_spec(config.sections).csv)
     try:
-        recorder.write_config(to_yaml(config))
-        dashboard = _dashboard(config, options.no_live)
-        supervisor = Supervisor(config, settings, duration, recorder, options.faults,
-                                on_snapshot=dashboard.update if dashboard is not None else None)
-
-        def on_sigint(signum: int, frame: FrameType | None) -> None:
-            supervisor.interrupt()
-
-        def on_sigterm(signum: int, frame: FrameType | None) -> None:
-            supervisor.interrupt("terminated by SIGTERM")
-
-        previous = signal.signal(signal.SIGINT, on_sigint)
-        previous_term = signal.signal(signal.SIGTERM, on_sigterm)
-        try:
-            outcome = supervisor.run()
-        except BaseException:
-            if dashboard is not None:
-                dashboard.stop()
-            raise
-        finally:
-            signal.signal(signal.SIGINT, previous)
-            signal.signal(signal.SIGTERM, previous_term)
-        metrics = bench_metrics(config, settings, duration, outcome, supervisor.kept_columns)
-        if dashboard is not None:
-            if supervisor.last_snapshot:
-                dashboard.update(final_snapshot(supervisor.last_snapshot, metrics), force=True)
-            dashboard.stop()
-        recorder.event("finished", int(metrics["ticks"]), float(metrics["duration_s"]),
-                       source="supervisor", status=outcome.status, reason=outcome.reason)
-        problem = recorder.finish(metrics)
-        if not options.no_figures:
-            _draw_figures(run_dir)
-        _report(outcome, metrics, run_dir)
+        outcome, problem = _run_recorded(config, options, run_dir, recorder)
     except BaseException:
         recorder.close()   # the writer process and the files, whatever went wrong
         raise
@@ -107,6 +71,49 @@ def run_bench(config: Config, options: RunOptions | None = None) -> int:
         _say(f"error: {problem}")
         return 1
     return 0
+
+
+def _run_recorded(config: Config, options: RunOptions, run_dir: Path, recorder: RunRecorder
+                  ) -> tuple[Outcome, str | None]:
+    """The run itself, into ``recorder``: supervised, its metrics, figures and report; the
+    outcome, and why the tick table could not be finished (None when it was)."""
+    from hil.config.loader import to_yaml
+
+    settings, duration = config.bench, config.scenario.duration_s
+    recorder.write_config(to_yaml(config))
+    dashboard = _dashboard(config, options.no_live)
+    supervisor = Supervisor(config, settings, duration, recorder, options.faults,
+                            on_snapshot=dashboard.update if dashboard is not None else None)
+
+    def on_sigint(signum: int, frame: FrameType | None) -> None:
+        supervisor.interrupt()
+
+    def on_sigterm(signum: int, frame: FrameType | None) -> None:
+        supervisor.interrupt("terminated by SIGTERM")
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    previous_term = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        outcome = supervisor.run()
+    except BaseException:
+        if dashboard is not None:
+            dashboard.stop()
+        raise
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGTERM, previous_term)
+    metrics = bench_metrics(config, settings, duration, outcome, supervisor.kept_columns)
+    if dashboard is not None:
+        if supervisor.last_snapshot:
+            dashboard.update(final_snapshot(supervisor.last_snapshot, metrics), force=True)
+        dashboard.stop()
+    recorder.event("finished", int(metrics["ticks"]), float(metrics["duration_s"]),
+                   source="supervisor", status=outcome.status, reason=outcome.reason)
+    problem = recorder.finish(metrics)
+    if not options.no_figures:
+        _draw_figures(run_dir)
+    _report(outcome, metrics, run_dir)
+    return outcome, problem
 
 
 def final_snapshot(last: Mapping[str, Any], metrics: Mapping[str, Any]) -> dict[str, Any]:

@@ -118,7 +118,7 @@ class Supervisor:
         self._controller_done = False
         self._plant_done = False
         self._pids: dict[str, int] = {}
-        writer_pid = getattr(recorder.ticks, "pid", None)
+        writer_pid = recorder.writer_pid
         if writer_pid is not None:  # the tick table's writer process (the started event's)
             self._pids["writer"] = writer_pid
         self._flushed_at = time.monotonic()

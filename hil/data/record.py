@@ -389,6 +389,12 @@ class RunRecorder(_Closing):
     def columns(self) -> tuple[str, ...]:
         return self.ticks.columns
 
+    @property
+    def writer_pid(self) -> int | None:
+        """The process id of the tick table's writer, when it writes in a child process."""
+        pid = getattr(self.ticks, "pid", None)
+        return pid if isinstance(pid, int) else None
+
     def write_config(self, yaml_text: str) -> None:
         """Write the resolved configuration as ``config.yaml`` (and into a Parquet table's
         metadata)."""
