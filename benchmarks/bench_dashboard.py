@@ -29,8 +29,9 @@ SNAPSHOT: dict[str, Any] = {
     "t": 12.0, "duration_s": 30.0, "tick": 1200, "rate_hz": 100.0, "status": "running",
     "x": 8.1, "y": -3.5, "psi": 1.2, "u": 0.93, "v": 0.012, "r": 0.05, "u_d": 1.0, "r_d": 0.04,
     "x_e": 0.012, "y_e": -0.46, "psi_e": 0.02, "tau_u": 121.5, "tau_r": -30.2,
-    "tau_u_cmd": 133.0, "tau_r_cmd": -512.0, "speed_sp_rad_s": 104.7, "speed_rad_s": 99.9,
-    "angle_sp_rad": 0.2, "angle_rad": 0.15, "overruns": 7, "lateness_p50_us": 13.0,
+    "tau_u_cmd": 133.0, "tau_r_cmd": -512.0, "propeller_speed_sp_rad_s": 104.7,
+    "propeller_speed_rad_s": 99.9,
+    "rudder_angle_sp_rad": 0.2, "rudder_angle_rad": 0.15, "overruns": 7, "lateness_p50_us": 13.0,
     "lateness_p99_us": 187.0, "lateness_max_us": 3012.0,
     "devices": {name: {"ok": True, "state": "ok", "latency_p50_us": 300.0,
                        "latency_p99_us": 650.0, "requests": 1200, "errors": 0, "retries": 0,
@@ -60,8 +61,8 @@ def nested_panels(s: Mapping[str, Any]) -> RenderableType:
     for name, d in s["devices"].items():
         devices.add_row(name, *(str(d[k]) for k in ("latency_p50_us", "latency_p99_us",
                                                     "requests", "errors")))
-    actuators = panel("actuators", ("speed_sp_rad_s", "speed_rad_s", "angle_sp_rad",
-                                    "angle_rad"))
+    actuators = panel("actuators", ("propeller_speed_sp_rad_s", "propeller_speed_rad_s",
+                                    "rudder_angle_sp_rad", "rudder_angle_rad"))
     return Panel(Group(top, actuators, Panel(devices)))
 
 

@@ -9,12 +9,12 @@ fields once, in its order, and each record once, as the concatenation of its gro
   :data:`CLOCK`, :data:`VEHICLE`, :data:`GUIDANCE`, :data:`INPUTS`, :data:`DISTURBANCE`; the
   run's controller's declared diagnostics follow (:class:`SimRow`, :mod:`controller.contract`);
 - :func:`bench_row`: one row of a bench's ``ticks.parquet``: the simulation's (with the
-  measured state when the sensors are modelled), then :data:`BENCH` and each device's
-  exchange latency;
+  measured state when the sensors are modelled), then :func:`bench_fields` (each declared
+  actuator's setpoint and feedback, lateness) and each device's exchange latency;
 - :data:`STATE`: what the bench's plant process publishes (``t``, :data:`VEHICLE`,
   :data:`DISTURBANCE`, :data:`APPLIED`, :data:`MEASURED`);
-- :data:`FEEDBACK`: what the controller process gives back to the plant (the reported
-  propeller speed and rudder angle).
+- :func:`feedback_layout`: what the controller process gives back to the plant (what each
+  actuator's device reported), and :func:`setpoint_layout`, what the allocation gives them.
 
 The packers (:class:`SimRow`, :class:`BenchRow`, :func:`pack_state`) are generated from a
 record's layout and the names of what they are given (a field's value, a record of a known
@@ -36,7 +36,7 @@ from array import array
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from operator import attrgetter, itemgetter
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from controller.base import APPLIED_UNITS, DEMANDED_UNITS, GUIDANCE_UNITS, OUTPUT_FIELDS
 from controller.contract import Diagnostic
@@ -161,22 +161,75 @@ MEASURED_FIELDS = tuple(Field(f"{f.name}_meas", f.unit, kept=f.name == "x")
 tell by it that the true state's errors must be recomputed
 (:data:`hil.data.rebuild.MEASURED_X`)."""
 
-SPEED_SETPOINT = "speed_sp_rad_s"
-"""Propeller shaft speed setpoint sent to the drive [rad/s]."""
-SPEED_ACTUAL = "speed_rad_s"
-"""Shaft speed the drive reported [rad/s]."""
-ANGLE_SETPOINT = "angle_sp_rad"
-"""Rudder angle setpoint sent to the servo [rad]."""
-ANGLE_ACTUAL = "angle_rad"
-"""Rudder angle the servo reported [rad]."""
 LATENESS = "lateness_us"
 """How late the tick woke after its deadline [us]."""
-BENCH = (Field(SPEED_SETPOINT, "rad/s"), Field(SPEED_ACTUAL, "rad/s"),
-         Field(ANGLE_SETPOINT, "rad"), Field(ANGLE_ACTUAL, "rad"),
-         Field(LATENESS, "us", kept=True))
-"""The bench's fields of a row, after the simulation's; :meth:`BenchRow.write` takes each by
-its name (a new bench column is one more field here and its value passed there:
-``docs/develop.md``)."""
+SWAY = "tau_v"
+"""The sway force the plant applied [N] (actuators with a sideways component: a tunnel
+thruster, an angled thruster)."""
+
+
+class ActuatorColumns(NamedTuple):
+    """One actuator's columns in a bench's rows: the ``setpoint`` sent to its device and the
+    ``feedback`` the device reported, both in ``unit`` (:func:`hil.bench.layout.actuator_columns`
+    names them)."""
+
+    setpoint: str
+    feedback: str
+    unit: str
+
+    @property
+    def actuator(self) -> str:
+        """The actuator's name (the columns' prefix, before the quantity)."""
+        return self.setpoint.partition(SETPOINT_MARK)[0].rsplit("_", 1)[0]
+
+    @property
+    def label(self) -> str:
+        """``NAME quantity`` (``rudder angle``), for figures and tables."""
+        return self.setpoint.partition(SETPOINT_MARK)[0].replace("_", " ")
+
+
+SETPOINT_MARK = "_sp_"
+"""What an actuator's setpoint column has between its name and quantity and its unit."""
+
+
+def actuators_in(names: Iterable[str]) -> list[ActuatorColumns]:
+    """The actuators' column pairs found among ``names`` (a tick table's columns), in their
+    order: each ``HEAD_sp_UNIT`` whose ``HEAD_UNIT`` is there too (:class:`ActuatorColumns`,
+    its unit read from the suffix: ``rad_s`` -> ``rad/s``)."""
+    given = list(names)
+    present = set(given)
+    found = []
+    for column in given:
+        head, mark, suffix = column.partition(SETPOINT_MARK)
+        if mark and head and suffix and f"{head}_{suffix}" in present:
+            found.append(ActuatorColumns(column, f"{head}_{suffix}", suffix.replace("_", "/", 1)
+                                         if suffix.count("_") == 1 else suffix))
+    return found
+
+
+def bench_fields(actuators: Sequence[ActuatorColumns], sway: bool = False,
+                 extra: Sequence[Field] = ()) -> tuple[Field, ...]:
+    """The bench's fields of a row, after the simulation's: the applied sway force when
+    ``sway`` (:data:`SWAY`), each actuator's setpoint and feedback in declaration order, the
+    tick's lateness, then ``extra`` (a new bench column is one more field here and its value
+    passed to :meth:`BenchRow.write` by its name: ``docs/develop.md``)."""
+    fields: list[Field] = [Field(SWAY, "N")] if sway else []
+    for a in actuators:
+        fields += [Field(a.setpoint, a.unit, kept=True), Field(a.feedback, a.unit, kept=True)]
+    return (*fields, Field(LATENESS, "us", kept=True), *extra)
+
+
+def setpoint_layout(actuators: Sequence[ActuatorColumns]) -> Layout:
+    """The actuators' setpoints, one field each in declaration order (the allocation's
+    output)."""
+    return Layout(Field(a.setpoint, a.unit) for a in actuators)
+
+
+def feedback_layout(actuators: Sequence[ActuatorColumns]) -> Layout:
+    """Controller -> plant (bench): what each actuator's device reported, one field each in
+    declaration order (the plant turns them into forces)."""
+    return Layout(Field(a.feedback, a.unit) for a in actuators)
+
 
 CLOCK = _names(CLOCK_FIELDS)
 """Names of :data:`CLOCK_FIELDS`."""
@@ -194,15 +247,13 @@ DISTURBANCE = _names(DISTURBANCE_FIELDS)
 """Names of :data:`DISTURBANCE_FIELDS`."""
 MEASURED = _names(MEASURED_FIELDS)
 """Names of :data:`MEASURED_FIELDS`."""
-BENCH_FIELDS = _names(BENCH)
-"""Names of :data:`BENCH`."""
 
 UNITS: dict[str, str] = {f.name: f.unit for f in (
     *CLOCK_FIELDS, *VEHICLE_FIELDS, *GUIDANCE_FIELDS, *DEMANDED_FIELDS, *APPLIED_FIELDS,
-    *DISTURBANCE_FIELDS, *BENCH) if f.unit is not None}
+    *DISTURBANCE_FIELDS) if f.unit is not None}
 """SI unit of every named field but the measured ones (psi_e = psi - psi_d, e_psi = psi -
-psi_F); a device's latency column is in us; a controller's diagnostics carry their own
-(:class:`Diagnostic`)."""
+psi_F); a device's latency column is in us, an actuator's columns in its kind's unit; a
+controller's diagnostics carry their own (:class:`Diagnostic`)."""
 
 
 # -- the records ----------------------------------------------------------------------------------
@@ -227,18 +278,13 @@ DISTURBANCES = Layout(DISTURBANCE_FIELDS)
 MEASUREMENT = Layout(MEASURED_FIELDS)
 """The measured state tuple (:class:`plant.sensors.Sensors`), in :data:`VEHICLE` order."""
 
-STATE = Layout((TIME, *VEHICLE_FIELDS, *DISTURBANCE_FIELDS, *APPLIED_FIELDS,
+STATE = Layout((TIME, *VEHICLE_FIELDS, *DISTURBANCE_FIELDS, *APPLIED_FIELDS, Field(SWAY, "N"),
                 *MEASURED_FIELDS))
 """Plant -> controller (bench): time since the start [s], the true vehicle state, the
-disturbance, the thrust [N] and yaw moment [N m] the plant applied, and the vehicle state as
+disturbance, the thrust [N], yaw moment [N m] and sway force [N] the plant applied (the sum of
+the actuators' forces), and the vehicle state as
 the sensors measured it (:mod:`plant.sensors`; the true state when they are exact): the
 controller steers on the measured state and records the true one beside it."""
-
-FEEDBACK = Layout((Field(SPEED_ACTUAL, UNITS[SPEED_ACTUAL]),
-                   Field(ANGLE_ACTUAL, UNITS[ANGLE_ACTUAL])))
-"""Controller -> plant (bench): the propeller speed [rad/s] and rudder angle [rad] the devices
-reported."""
-
 
 def device_latency_column(name: str) -> str:
     """Row field of device ``name``'s exchange latency [us] (NaN on ticks it was not
@@ -257,20 +303,23 @@ def sim_layout(diagnostics: Sequence[Diagnostic] = (), measured: bool = False) -
     return head + Layout(Field(d[0], d[1], kept=d[0] in estimates) for d in diagnostics)
 
 
-def bench_row(device_names: Sequence[str], diagnostics: Sequence[Diagnostic] = (),
-              measured: bool = False, bench: Sequence[Field] = BENCH) -> Layout:
+def bench_row(device_names: Sequence[str], bench: Sequence[Field],
+              diagnostics: Sequence[Diagnostic] = (), measured: bool = False) -> Layout:
     """One tick of a bench run: the simulation's fields (with the measured state when the
     sensors are ``measured``, and the controller's ``diagnostics``), the ``bench`` fields
-    (setpoints, actuals, lateness) and each device's exchange latency (kept)."""
+    (:func:`bench_fields`: the actuators' setpoints and feedback, lateness) and each device's
+    exchange latency (kept)."""
     latencies = tuple(Field(device_latency_column(name), "us", kept=True)
                       for name in device_names)
     return sim_layout(diagnostics, measured) + Layout((*bench, *latencies))
 
 
-def reserved_columns(bench: Sequence[Field] = BENCH) -> frozenset[str]:
-    """The columns the simulation and the bench record themselves (with the measured state
-    and the ``bench`` fields): no controller's diagnostic may take one."""
-    return frozenset(MEASURED_ROW.names + _names(bench))
+def reserved_columns(bench: Sequence[Field] = ()) -> frozenset[str]:
+    """The columns the simulation and the bench record themselves whatever the actuators
+    (with the measured state, :data:`SWAY`, :data:`LATENESS`) and the ``bench`` fields given:
+    no controller's diagnostic may take one (a bench whose actuator's column a diagnostic
+    takes is refused when its row is laid out)."""
+    return frozenset(MEASURED_ROW.names + (SWAY, LATENESS) + _names(bench))
 
 
 # -- the packers, generated from a layout ---------------------------------------------------
@@ -478,30 +527,33 @@ class SimRow:
         where it judges the output)."""
 
 
-pack_state: Callable[[Buffer, float, Sequence[float], Sequence[float], float, float,
+pack_state: Callable[[Buffer, float, Sequence[float], Sequence[float], float, float, float,
                       Sequence[float]], None] = generate_packer(
-    "pack_state", STATE, ("buffer", "t", "state", "d", "tau_u", "tau_r", "measured"),
+    "pack_state", STATE, ("buffer", "t", "state", "d", "tau_u", "tau_r", "tau_v", "measured"),
     (ValueArg("t"), RecordArg("state", VEHICLE_STATE), RecordArg("d", DISTURBANCES),
-     ValueArg("tau_u"), ValueArg("tau_r"), RecordArg("measured", MEASUREMENT)),
+     ValueArg("tau_u"), ValueArg("tau_r"), ValueArg("tau_v"), RecordArg("measured", MEASUREMENT)),
     into="buffer, 0")
-"""``pack_state(buffer, t, state, d, tau_u, tau_r, measured)``: one :data:`STATE` record into
-``buffer`` (an ``array('d')`` of its length): time ``t`` [s], the true ``state``, the
-disturbance ``d``, the applied inputs [N, N m] and the ``measured`` state."""
+"""``pack_state(buffer, t, state, d, tau_u, tau_r, tau_v, measured)``: one :data:`STATE` record
+into ``buffer`` (an ``array('d')`` of its length): time ``t`` [s], the true ``state``, the
+disturbance ``d``, the applied inputs [N, N m, N] and the ``measured`` state."""
 
 
 class BenchRow:
     """The bench's row of one tick (:func:`bench_row`), written in place into :attr:`values`
-    from the plant's :data:`STATE` record, the controller's output and the ``bench`` fields'
-    values (:meth:`write`, generated from the layout).
+    from the plant's :data:`STATE` record, the controller's output, the actuators' setpoints
+    and feedback and the other ``bench`` fields' values (:meth:`write`, generated from the
+    layout).
 
-    The row's ``tau_u``, ``tau_r`` are what the plant applied (the forces of the reported
-    actuators), not the controller's saturated demand; its vehicle state is the true one, and
-    when the sensors are modelled (``measured``) the measured one follows the disturbance, as
-    in a simulation's row."""
+    The row's ``tau_u``, ``tau_r`` (and ``tau_v``) are what the plant applied (the forces of
+    the reported actuators), not the controller's saturated demand; its vehicle state is the
+    true one, and when the sensors are modelled (``measured``) the measured one follows the
+    disturbance, as in a simulation's row."""
 
-    def __init__(self, device_names: Sequence[str], diagnostics: Sequence[Diagnostic] = (),
-                 measured: bool = False, bench: Sequence[Field] = BENCH) -> None:
-        self.layout = bench_row(device_names, diagnostics, measured, bench)
+    def __init__(self, device_names: Sequence[str], actuators: Sequence[ActuatorColumns],
+                 diagnostics: Sequence[Diagnostic] = (), measured: bool = False,
+                 sway: bool = False, extra: Sequence[Field] = ()) -> None:
+        bench = bench_fields(actuators, sway, extra)
+        self.layout = bench_row(device_names, bench, diagnostics, measured)
         self.values = array("d", bytes(8 * len(self.layout)))
         """The row, overwritten every tick (the ring copies it)."""
         self.latency = {name: self.layout.index[device_latency_column(name)]
@@ -516,15 +568,19 @@ class BenchRow:
         tuple (what the controller steers on)."""
         written = Layout(self.layout.fields[:len(self.layout) - len(device_names)])
         outputs = frozenset((*OUTPUT_FIELDS, *(d[0] for d in diagnostics)))
-        values = _names(bench)
+        taken = frozenset((*STATE.names, *outputs, *(a.setpoint for a in actuators),
+                           *(a.feedback for a in actuators)))
+        values = tuple(f.name for f in bench if f.name not in taken)
         self.write: Callable[..., array[float]] = generate_packer(
-            "write", written, ("tick", "t", "record", "out", *values),
-            # tick and t are the tick's own, tau_u, tau_r from the plant's record
+            "write", written, ("tick", "t", "record", "out", "setpoints", "feedback", *values),
+            # tick and t are the tick's own, tau_u, tau_r, tau_v from the plant's record
             (ValueArg("tick"), ValueArg("t"), RecordArg("record", STATE), AttrsArg("out", outputs),
-             *map(ValueArg, values)),
+             RecordArg("setpoints", setpoint_layout(actuators)),
+             RecordArg("feedback", feedback_layout(actuators)), *map(ValueArg, values)),
             into="_values, 0", returns="_values", namespace={"_values": self.values})
-        """``write(tick, t, record, out, speed_sp_rad_s, speed_rad_s, angle_sp_rad, angle_rad,
-        lateness_us)`` (one argument per ``bench`` field, by its name): fill the row from the
-        plant's ``record`` (:data:`STATE`), the controller's ``out`` and the bench's values
-        (rad/s, rad, us); the latencies stay as the exchanges set them (:attr:`latency`).
-        Returns :attr:`values`."""
+        """``write(tick, t, record, out, setpoints, feedback, lateness_us, ...)`` (one argument
+        per other ``bench`` field, by its name): fill the row from the plant's ``record``
+        (:data:`STATE`), the controller's ``out``, the actuators' ``setpoints`` and
+        ``feedback`` (sequences in declaration order, their units) and the bench's values (us,
+        ...); the latencies stay as the exchanges set them (:attr:`latency`). Returns
+        :attr:`values`."""

@@ -10,9 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controller.allocation import Allocation
+from controller.allocators import Allocator, PerAxisAllocator
 from drivers.models.v90 import RATED_SPEED_RAD_S
-from hil.bench.actuation import actuator_physics, build_allocation
-from hil.config.loader import resolve
+from hil.bench.actuation import build_allocation
+from hil.config.loader import Config, resolve
 from plant import propeller, rudder
 from plant.actuators import BENCH_RUDDER, ActuatorSpec
 from plant.propeller import PropellerParams
@@ -116,6 +117,22 @@ def test_the_angle_limit_never_exceeds_the_rudder_travel_or_stall() -> None:
         Allocation(max_angle_rad=-0.1)
 
 
+def _limits(alloc: Allocator, name: str) -> tuple[float, float]:
+    a = alloc.actuators.by_name(name)
+    return a.setpoint_min, a.setpoint_max
+
+
+def _legacy(config: Config) -> Allocation:
+    """The bench's allocation as it was built before the actuators were declared roles: the
+    section's physics (its rudder travel the device's) inverted within the propeller device's
+    speed limit, the V90's rated speed without one."""
+    assert config.actuators.paper is not None
+    propeller = config.devices.get("propeller")
+    speed = (RATED_SPEED_RAD_S if propeller is None
+             else propeller.options.limits.max_speed_rad_s)  # type: ignore[attr-defined]
+    return Allocation(config.actuators.paper.propeller, config.actuators.paper.rudder, speed)
+
+
 def test_built_from_the_config_sections_and_device_limits() -> None:
     moment_rudder = RudderParams.for_moment_limit(400.0, 1.0)
     given = {k: v for k, v in dataclasses.asdict(moment_rudder).items() if k != "max_angle_rad"}
@@ -123,26 +140,37 @@ def test_built_from_the_config_sections_and_device_limits() -> None:
         "propeller": {"url": "emu://v90", "limits": {"max_speed_rad_s": 250.0}},
         "rudder": {"url": "emu://sm150", "limits": {"angle_rad": 0.3}}}})
     alloc = build_allocation(config)
-    assert actuator_physics(config) is config.actuators
-    assert alloc.max_speed_rad_s == 250.0 and alloc.max_angle_rad == 0.3
+    assert isinstance(alloc, PerAxisAllocator)  # the paper's set: its exact per-axis inverse
+    assert _limits(alloc, "propeller") == (-250.0, 250.0)
+    assert _limits(alloc, "rudder") == (-0.3, 0.3)
     # the rudder's physics is the section's, its travel the device's (given once)
-    assert alloc.rudder == dataclasses.replace(moment_rudder, max_angle_rad=0.3)
+    assert alloc.actuators.by_name("rudder").params == dataclasses.replace(
+        moment_rudder, max_angle_rad=0.3)
     # a section given as plain mappings, and no devices: the defaults
     plain_config = resolve({"actuators": {"propeller": {"diameter_m": 0.3}}})
-    assert actuator_physics(plain_config).propeller == PropellerParams(diameter_m=0.3)
     plain = build_allocation(plain_config)
-    assert plain.propeller == PropellerParams(diameter_m=0.3)
-    assert plain.max_speed_rad_s == RATED_SPEED_RAD_S
-    assert plain.max_angle_rad == RudderParams().effective_limit_rad
+    assert plain.actuators.by_name("propeller").params == PropellerParams(diameter_m=0.3)
+    assert _limits(plain, "propeller") == (-RATED_SPEED_RAD_S, RATED_SPEED_RAD_S)
+    assert _limits(plain, "rudder")[1] == RudderParams().effective_limit_rad
     assert Allocation().max_speed_rad_s == math.inf  # no drive limit unless one is given
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-2e3, 2e3), st.floats(-1e3, 1e3), st.floats(-3.0, 3.0))
+def test_the_paper_s_declared_set_gives_today_s_setpoints_bit_for_bit(
+        tau_u: float, tau_r: float, u: float) -> None:
+    for config in _PAPER_CONFIGS:
+        assert build_allocation(config).setpoints(tau_u, tau_r, u) == _legacy(
+            config).setpoints(tau_u, tau_r, u)
 
 
 def test_the_default_bench_rudder_reaches_the_papers_yaw_moment_limit_at_u_d() -> None:
     alloc = build_allocation(resolve({}))
-    assert actuator_physics(resolve({})) == ActuatorSpec()
-    assert alloc.rudder == BENCH_RUDDER
-    assert alloc.moment_limit_nm(1.0) == pytest.approx(400.0, rel=1e-9)
-    assert alloc.angle_setpoint(400.0, 1.0) == pytest.approx(alloc.max_angle_rad)
+    rudder = alloc.actuators.by_name("rudder")
+    assert rudder.params == BENCH_RUDDER
+    assert resolve({}).actuators.paper == ActuatorSpec()
+    assert abs(rudder.forces(rudder.setpoint_max, 1.0)[2]) == pytest.approx(400.0, rel=1e-9)
+    assert alloc.setpoints(0.0, 400.0, 1.0)[1] == pytest.approx(rudder.setpoint_max)
     # the plant's own default rudder would give a twentieth of it
     assert Allocation().moment_limit_nm(1.0) < 20.0
 
@@ -156,8 +184,8 @@ def test_the_shipped_bench_config_gives_its_device_limits_to_the_allocation() ->
     config = load_config(path, ["devices.propeller.limits.max_speed_rad_s=200.0",
                                 "devices.rudder.limits.angle_rad=0.4"])
     alloc = build_allocation(config)
-    assert (alloc.max_speed_rad_s, alloc.max_angle_rad) == (200.0, 0.4)
-    assert alloc.speed_setpoint(1e6) == 200.0 and alloc.angle_setpoint(-1e6, 1.0) == -0.4
+    assert (_limits(alloc, "propeller")[1], _limits(alloc, "rudder")[1]) == (200.0, 0.4)
+    assert alloc.setpoints(1e6, -1e6, 1.0) == (200.0, -0.4)
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
@@ -188,3 +216,13 @@ def test_the_forward_maps_use_the_allocation_s_own_propeller_and_rudder() -> Non
                                                   rel=1e-12)
     assert alloc.yaw_moment_nm(0.2, 1.0) == pytest.approx(0.5 * 1025.0 * 0.1 * 2.1 * 0.9 * 0.2,
                                                           rel=1e-12)
+
+
+_PAPER_CONFIGS = (
+    resolve({}),
+    resolve({"devices": {"propeller": {"url": "emu://v90", "limits": {"max_speed_rad_s": 250.0}},
+                         "rudder": {"url": "emu://sm150", "limits": {"angle_rad": 0.3}}}}),
+    resolve({"actuators": {"propeller": {"diameter_m": 0.25}, "rudder": {"area_m2": 0.3}},
+             "devices": {"rudder": {"url": "emu://sm150", "limits": {"angle_rad": 0.5}}}}),
+)
+"""The paper's set as configs spell it: defaults, both devices' limits, one device only."""

@@ -9,13 +9,8 @@ import numpy as np
 import pytest
 
 from hil.data.bench_figures import (
-    ANGLE_ACTUAL,
-    ANGLE_SETPOINT,
-    DEVICE_COLUMNS,
     FIGURE_FILES,
     RAD_S_TO_RPM,
-    SPEED_ACTUAL,
-    SPEED_SETPOINT,
     draw_bench_figures,
     figure_errors,
     figure_inputs,
@@ -24,8 +19,14 @@ from hil.data.bench_figures import (
     read_limits,
 )
 from hil.data.rundir import read_ticks
+from hil.tick import actuators_in
 
 pytestmark = pytest.mark.unit
+
+SPEED_SETPOINT, SPEED_ACTUAL = "propeller_speed_sp_rad_s", "propeller_speed_rad_s"
+ANGLE_SETPOINT, ANGLE_ACTUAL = "rudder_angle_sp_rad", "rudder_angle_rad"
+DEVICE_COLUMNS = (SPEED_SETPOINT, SPEED_ACTUAL, ANGLE_SETPOINT, ANGLE_ACTUAL)
+"""The paper's actuators' columns (a bench run's setpoint and feedback per actuator)."""
 
 SIM_COLUMNS = ("tick", "t", "x", "y", "psi", "u", "v", "r", "x_e", "y_e", "psi_e", "u_d", "r_d",
                "x_F", "y_F", "tau_u_cmd", "tau_r_cmd", "tau_u", "tau_r")
@@ -110,15 +111,32 @@ def test_figure_15_shows_setpoint_and_actual_of_both_actuators_in_display_units(
     speed_ax, angle_ax, thrust_ax, moment_ax = fig.axes
     curves = {line.get_label(): line.get_ydata() for line in speed_ax.get_lines()}
     np.testing.assert_allclose(curves["setpoint"], cols[SPEED_SETPOINT] * RAD_S_TO_RPM)
-    np.testing.assert_allclose(curves["actual (drive)"], cols[SPEED_ACTUAL] * RAD_S_TO_RPM)
+    np.testing.assert_allclose(curves["actual (device)"], cols[SPEED_ACTUAL] * RAD_S_TO_RPM)
     curves = {line.get_label(): line.get_ydata() for line in angle_ax.get_lines()}
     np.testing.assert_allclose(curves["setpoint"], np.degrees(cols[ANGLE_SETPOINT]))
-    np.testing.assert_allclose(curves["actual (servo)"], np.degrees(cols[ANGLE_ACTUAL]))
+    np.testing.assert_allclose(curves["actual (device)"], np.degrees(cols[ANGLE_ACTUAL]))
     curves = {line.get_label(): line.get_ydata() for line in moment_ax.get_lines()}
     np.testing.assert_allclose(curves["demanded"], cols["tau_r_cmd"])
-    np.testing.assert_allclose(curves["from reported angle"], cols["tau_r"])
-    assert "rpm" in speed_ax.get_ylabel() and "deg" in angle_ax.get_ylabel()
+    np.testing.assert_allclose(curves["from the reported actuators"], cols["tau_r"])
+    assert speed_ax.get_ylabel() == "propeller speed [rpm]"
+    assert angle_ax.get_ylabel() == "rudder angle [deg]"
     assert "N" in thrust_ax.get_ylabel()
+
+
+def test_figure_15_has_a_panel_per_declared_actuator_and_the_sway_force_when_there_is_one(
+        ) -> None:
+    cols = synthetic_run(60)
+    bow = 40.0 * np.sin(cols["t"])
+    cols |= {"bow_speed_sp_rad_s": bow, "bow_speed_rad_s": 0.9 * bow, "tau_v": 0.1 * bow}
+    fig = figure_inputs(cols)
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    labels = [ax.get_ylabel() for ax in shown]
+    assert labels == ["propeller speed [rpm]", "rudder angle [deg]", "bow speed [rpm]",
+                      "thrust tau_u [N]", "yaw moment tau_r [N m]", "sway force tau_v [N]"]
+    curves = {line.get_label(): line.get_ydata() for line in shown[2].get_lines()}
+    np.testing.assert_allclose(curves["actual (device)"], 0.9 * bow * RAD_S_TO_RPM)
+    curves = {line.get_label(): line.get_ydata() for line in shown[5].get_lines()}
+    np.testing.assert_allclose(curves["from the reported actuators"], cols["tau_v"])
 
 
 def test_figure_13_draws_desired_and_actual_path_and_14_the_errors_and_velocities() -> None:
@@ -136,11 +154,16 @@ def test_figure_13_draws_desired_and_actual_path_and_14_the_errors_and_velocitie
 
 
 @pytest.mark.parametrize("missing", DEVICE_COLUMNS)
-def test_each_device_column_is_needed_for_a_bench_run(missing: str) -> None:
+def test_an_actuator_needs_both_its_columns_and_a_bench_run_one_actuator(missing: str) -> None:
     names = [*SIM_COLUMNS, *DEVICE_COLUMNS]
     names.remove(missing)
+    actuator = missing.split("_", 1)[0]
+    assert [a.actuator for a in actuators_in(names)] == [
+        n for n in ("propeller", "rudder") if n != actuator]
+    assert has_device_columns(names) and has_device_columns([*SIM_COLUMNS, *DEVICE_COLUMNS])
+    other = next(c for c in DEVICE_COLUMNS if not c.startswith(actuator))
+    names.remove(other)  # one column of each actuator gone: no actuator left
     assert not has_device_columns(names)
-    assert has_device_columns([*SIM_COLUMNS, *DEVICE_COLUMNS])
 
 
 CONFIG_YAML = """
@@ -155,17 +178,26 @@ def test_figure_15_draws_the_limits_of_the_runs_config(tmp_path: Path) -> None:
     (tmp_path / "config.yaml").write_text(CONFIG_YAML)
     limits = read_limits(tmp_path / "config.yaml")
     assert limits == {"tau_u_min": 0.0, "tau_u_max": 450.0, "tau_r_min": -300.0,
-                      "tau_r_max": 350.0, "max_speed_rad_s": 250.0, "angle_rad": 0.5}
+                      "tau_r_max": 350.0, "propeller.min": -250.0, "propeller.max": 250.0,
+                      "rudder.min": -0.5, "rudder.max": 0.5}
     speed_ax, angle_ax, thrust_ax, moment_ax = figure_inputs(synthetic_run(50), limits).axes
 
     def limit_levels(ax: object) -> list[float]:
         return sorted(float(line.get_ydata()[0]) for line in ax.get_lines()  # type: ignore[attr-defined]
                       if line.get_linestyle() == ":")
 
-    assert limit_levels(speed_ax) == pytest.approx([250.0 * RAD_S_TO_RPM])
+    assert limit_levels(speed_ax) == pytest.approx([-250.0 * RAD_S_TO_RPM, 250.0 * RAD_S_TO_RPM])
     assert limit_levels(angle_ax) == pytest.approx([-math.degrees(0.5), math.degrees(0.5)])
     assert limit_levels(thrust_ax) == pytest.approx([0.0, 450.0])
     assert limit_levels(moment_ax) == pytest.approx([-300.0, 350.0])
+
+
+def test_a_declared_list_gives_each_actuator_its_limits(tmp_path: Path) -> None:
+    (tmp_path / "config.yaml").write_text(
+        "actuators:\n"
+        "  - {name: port, kind: propeller, limits: {min: -100.0, max: 200.0}}\n"
+        "  - {name: bow, kind: tunnel_thruster}\n")
+    assert read_limits(tmp_path / "config.yaml") == {"port.min": -100.0, "port.max": 200.0}
 
 
 def test_no_or_a_broken_config_gives_no_limits(tmp_path: Path) -> None:

@@ -20,7 +20,7 @@ from hil.config.loader import Config, resolve
 from hil.controllers import diagnostics_of
 from hil.data.parquet_ticks import CONFIG_KEY, STATUS_KEY, read_parquet_ticks
 from hil.data.rundir import read_events, read_json, read_ticks, ticks_path
-from hil.tick import MEASURED, bench_row
+from hil.tick import MEASURED, ActuatorColumns, bench_fields, bench_row
 
 pytestmark = pytest.mark.bench
 
@@ -63,11 +63,13 @@ def test_a_short_run_completes_with_every_tick_recorded(tmp_path: Path) -> None:
     ticks = _ticks(tmp_path)
     assert np.array_equal(ticks["tick"], np.arange(200))
     # the table is ticks.parquet, each column with its unit, the config and status in it
-    layout = bench_row(["propeller", "rudder"], diagnostics_of("proposed"))
+    paper = [ActuatorColumns("propeller_speed_sp_rad_s", "propeller_speed_rad_s", "rad/s"),
+             ActuatorColumns("rudder_angle_sp_rad", "rudder_angle_rad", "rad")]
+    layout = bench_row(["propeller", "rudder"], bench_fields(paper), diagnostics_of("proposed"))
     columns, units, meta = read_parquet_ticks(tmp_path / "ticks.parquet")
     assert list(columns) == list(layout.names) and units == layout.units
     assert not set(MEASURED) & set(columns)  # exact sensors: no measured state recorded
-    assert units["speed_sp_rad_s"] == "rad/s" and units["rudder_latency_us"] == "us"
+    assert units["propeller_speed_sp_rad_s"] == "rad/s" and units["rudder_latency_us"] == "us"
     assert meta[STATUS_KEY] == "completed"
     assert meta[CONFIG_KEY] == (tmp_path / "config.yaml").read_text()
     assert not (tmp_path / "ticks.csv").exists()   # an export (record.csv, hil export)
@@ -79,7 +81,7 @@ def test_a_short_run_completes_with_every_tick_recorded(tmp_path: Path) -> None:
     assert np.allclose(steps, np.round(steps)) and steps.min() >= 1 - 1e-9
     # what the device reported is what was recorded: tick k reports the lag driven by the
     # setpoint of tick k-1 (tau = 50 ms, 5 ms apart)
-    sp, act = ticks["speed_sp_rad_s"], ticks["speed_rad_s"]
+    sp, act = ticks["propeller_speed_sp_rad_s"], ticks["propeller_speed_rad_s"]
     predicted = act[:-1] + (sp[:-1] - act[:-1]) * (1.0 - np.exp(-0.005 / 0.05))
     assert act[0] == 0.0
     assert np.median(np.abs(predicted - act[1:])) < 0.05 * np.max(np.abs(sp))

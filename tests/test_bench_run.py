@@ -183,13 +183,13 @@ def test_the_devices_actuals_follow_their_setpoints_with_the_emulated_dynamics(
         run30: Run) -> None:
     ticks = run30.ticks()
     # the drive's ramp and speed loop, the servo's slew: the actual is the setpoint delayed
-    lag, corr = _follows(ticks["speed_sp_rad_s"], ticks["speed_rad_s"], 100)
+    lag, corr = _follows(ticks["propeller_speed_sp_rad_s"], ticks["propeller_speed_rad_s"], 100)
     assert 1 <= lag <= 50 and corr > 0.8, (lag, corr)
-    lag, corr = _follows(ticks["angle_sp_rad"], ticks["angle_rad"], 100)
+    lag, corr = _follows(ticks["rudder_angle_sp_rad"], ticks["rudder_angle_rad"], 100)
     assert 1 <= lag <= 50 and corr > 0.8, (lag, corr)
     # the plant's thrust comes from the *reported* speed: none before the drive turns
-    assert abs(ticks["speed_rad_s"][0]) < 1.0 and abs(ticks["tau_u"][0]) < 0.1
-    assert np.corrcoef(ticks["speed_rad_s"] ** 2, ticks["tau_u"])[0, 1] > 0.95
+    assert abs(ticks["propeller_speed_rad_s"][0]) < 1.0 and abs(ticks["tau_u"][0]) < 0.1
+    assert np.corrcoef(ticks["propeller_speed_rad_s"] ** 2, ticks["tau_u"])[0, 1] > 0.95
 
 
 @pytest.mark.timeout(150)
@@ -212,7 +212,7 @@ def test_plain_addresses_give_an_equivalent_run(emulators: dict[str, EmulatorPro
     assert np.array_equal(ticks["tick"], np.arange(500))
     opened = {e["device"]: e["url"] for e in run.events if e["kind"] == "device_opened"}
     assert opened == {name: process.url for name, process in emulators.items()}
-    lag, corr = _follows(ticks["speed_sp_rad_s"], ticks["speed_rad_s"], 100)
+    lag, corr = _follows(ticks["propeller_speed_sp_rad_s"], ticks["propeller_speed_rad_s"], 100)
     assert lag >= 1 and corr > 0.9
     # the run's end put the rudder back to centre and the drive in OFF1, on the emulators
     assert emulators["rudder"].call("get_goal_rad") == pytest.approx(0.0, abs=1e-3)

@@ -16,7 +16,7 @@ from hil.bench.safety import OverrunStorm, close_all, make_safe
 from hil.config.bench import BenchSettings, check_settings
 from hil.config.loader import resolve
 from hil.errors import ConfigError, DeviceConnectionError
-from hil.tick import SIM_ROW, bench_row
+from hil.tick import SIM_ROW, ActuatorColumns, bench_fields, bench_row
 
 pytestmark = pytest.mark.unit
 
@@ -174,20 +174,28 @@ def test_device_rates_must_name_a_device_and_divide_the_control_rate() -> None:
     with pytest.raises(ConfigError, match="bench.device_rates_hz.sonar"):
         check_settings(BenchSettings(device_rates_hz={"sonar": 50.0}), ["propeller", "rudder"])
     check_settings(BenchSettings(device_rates_hz={"rudder": 50.0}), ["propeller", "rudder"])
-    with pytest.raises(ConfigError, match="'devices.thruster' must be one of the bench's"):
-        check_settings(BenchSettings(), ["thruster", "rudder"])
+    with pytest.raises(ConfigError, match="'devices.thruster' must be one of the paper's "
+                       "actuators' devices, propeller or rudder"):
+        resolve({"devices": {"thruster": {"url": "emu://v90"}, "rudder": {"url": "emu://sm150"}}})
 
 
 def test_the_tick_table_adds_setpoints_actuals_lateness_and_latencies() -> None:
     from hil.sim.loop import TICK_COLUMNS
 
-    layout = bench_row(["propeller", "rudder"])
+    paper = [ActuatorColumns("propeller_speed_sp_rad_s", "propeller_speed_rad_s", "rad/s"),
+             ActuatorColumns("rudder_angle_sp_rad", "rudder_angle_rad", "rad")]
+    layout = bench_row(["propeller", "rudder"], bench_fields(paper))
     columns = layout.names
     assert columns[: len(TICK_COLUMNS)] == TICK_COLUMNS == SIM_ROW.names
-    assert layout.units["rudder_latency_us"] == "us" and layout.units["speed_rad_s"] == "rad/s"
+    assert layout.units["rudder_latency_us"] == "us"
+    assert layout.units["propeller_speed_rad_s"] == "rad/s"
     assert columns[len(TICK_COLUMNS):] == (
-        "speed_sp_rad_s", "speed_rad_s", "angle_sp_rad", "angle_rad", "lateness_us",
-        "propeller_latency_us", "rudder_latency_us")
+        "propeller_speed_sp_rad_s", "propeller_speed_rad_s", "rudder_angle_sp_rad",
+        "rudder_angle_rad", "lateness_us", "propeller_latency_us", "rudder_latency_us")
+    # a set with a sideways force records the sway force the plant applied first
+    sway = bench_row(["bow"], bench_fields(paper[:1], sway=True))
+    assert sway.names[len(TICK_COLUMNS):len(TICK_COLUMNS) + 1] == ("tau_v",)
+    assert sway.units["tau_v"] == "N"
 
 
 class _PulsesOnDrive(LagDevice, Drive):

@@ -216,7 +216,8 @@ def test_dependent_values_are_derived_from_their_one_place(tmp_path: Path) -> No
                                 " byte_order: big, echo: true}\n"), flags=["duration_s=3"])
     assert config.bench.control_rate_hz == 50.0          # the one control rate
     assert config.scenario.duration_s == 3.0             # the flag wins
-    assert config.actuators.rudder.max_angle_rad == 0.4  # the one travel limit
+    assert config.actuators.paper is not None
+    assert config.actuators.paper.rudder.max_angle_rad == 0.4  # the one travel limit
     propeller, rudder = config.devices["propeller"], config.devices["rudder"]
     assert isinstance(propeller.emulator, V90EmulatorOptions)
     assert propeller.emulator.heartbeat_timeout_s == 0.8  # one link timeout, both ends

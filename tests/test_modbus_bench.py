@@ -63,7 +63,7 @@ def test_a_15_s_modbus_run_exits_0_complete_and_converging(config: str, tmp_path
     distance = np.hypot(data["x_e"], data["y_e"])
     assert distance[0] > 5.0 and np.max(distance[data["t"] >= 12.0]) < 0.2 * distance[0]
     # the plant's thrust comes from the speed the drive reports over Modbus
-    assert np.corrcoef(data["speed_rad_s"] ** 2, data["tau_u"])[0, 1] > 0.95
+    assert np.corrcoef(data["propeller_speed_rad_s"] ** 2, data["tau_u"])[0, 1] > 0.95
     # an RTU exchange is 71 % of the 20 ms tick (14.2 ms at 115200 baud: the frames, the
     # spec's t3.5 before each and the device's turnaround, all paid by the emulated line): on
     # a loaded 2-core machine its p99 passes the tick now and then (the S7 config's own test

@@ -144,8 +144,8 @@ def test_the_example_runs_on_the_emulated_bench(
     metrics = read_json(out / "metrics.json")
     assert metrics["status"] == "completed" and metrics["controller"] == los_pid
     ticks = read_ticks(ticks_path(out))
-    assert len(ticks["tick"]) == 300 and {"i_u", "i_psi", "speed_rad_s"} <= set(ticks)
-    assert np.all(np.isfinite(ticks["tau_u"])) and np.max(ticks["speed_rad_s"]) > 1.0
+    assert len(ticks["tick"]) == 300 and {"i_u", "i_psi", "propeller_speed_rad_s"} <= set(ticks)
+    assert np.all(np.isfinite(ticks["tau_u"])) and np.max(ticks["propeller_speed_rad_s"]) > 1.0
 
 
 @pytest.mark.timeout(180)

@@ -18,12 +18,9 @@ from hil.data.parquet_ticks import ParquetTickWriter, read_parquet_ticks
 from hil.realtime.shm import RowRing
 from hil.tick import (
     APPLIED,
-    BENCH,
-    BENCH_FIELDS,
     CLOCK,
     DEMANDED,
     DISTURBANCE,
-    FEEDBACK,
     GUIDANCE,
     MEASURED,
     SIM_ROW,
@@ -31,12 +28,16 @@ from hil.tick import (
     UNITS,
     VEHICLE,
     VEHICLE_STATE,
+    ActuatorColumns,
     BenchRow,
     Field,
     Layout,
     SimRow,
+    actuators_in,
+    bench_fields,
     bench_row,
     device_latency_column,
+    feedback_layout,
     pack_state,
     reserved_columns,
     sim_layout,
@@ -45,6 +46,15 @@ from hil.tick import (
 pytestmark = pytest.mark.unit
 
 ROOT = Path(__file__).resolve().parents[1]
+
+PAPER = (ActuatorColumns("propeller_speed_sp_rad_s", "propeller_speed_rad_s", "rad/s"),
+         ActuatorColumns("rudder_angle_sp_rad", "rudder_angle_rad", "rad"))
+"""The paper's propeller and rudder as a bench's rows name them."""
+BENCH = bench_fields(PAPER)
+BENCH_FIELDS = ("propeller_speed_sp_rad_s", "propeller_speed_rad_s", "rudder_angle_sp_rad",
+                "rudder_angle_rad", "lateness_us")
+"""The bench's fields of the paper's set, in row order: each actuator's setpoint and
+feedback, then the lateness."""
 
 
 def _value(name: str) -> float:
@@ -92,7 +102,7 @@ def test_the_simulation_row_records_every_output_with_its_unit_in_the_documented
     assert len(SIM_ROW) == len(CLOCK) + len(VEHICLE) + len(OUTPUT_FIELDS) + len(DISTURBANCE)
     assert set(SIM_ROW.units) == set(SIM_ROW.names) and set(UNITS) >= set(SIM_ROW.names)
     assert VEHICLE_STATE.names == VEHICLE == ("x", "y", "psi", "u", "v", "r")
-    assert STATE.names == ("t", *VEHICLE, *DISTURBANCE, *APPLIED, *MEASURED)
+    assert STATE.names == ("t", *VEHICLE, *DISTURBANCE, *APPLIED, "tau_v", *MEASURED)
     assert MEASURED == ("x_meas", "y_meas", "psi_meas", "u_meas", "v_meas", "r_meas")
     assert all(STATE.units[f"{n}_meas"] == UNITS[n] for n in VEHICLE)
 
@@ -120,25 +130,26 @@ def test_each_value_of_a_state_record_is_at_its_names_place() -> None:
     record = array("d", bytes(8 * len(STATE)))
     pack_state(record, 1.5, tuple(_value(n) for n in VEHICLE),
                tuple(_value(n) for n in DISTURBANCE), _value("tau_u"), _value("tau_r"),
-               tuple(_value(n) for n in MEASURED))
+               _value("tau_v"), tuple(_value(n) for n in MEASURED))
     assert {name: record[i] for name, i in STATE.index.items()} == (
         {"t": 1.5} | {n: _value(n) for n in STATE.names[1:]})
 
 
 def test_the_bench_row_takes_the_applied_forces_from_the_plant_and_its_own_fields() -> None:
     devices = ["propeller", "rudder"]
-    row = BenchRow(devices, DIAGNOSTICS)
-    assert row.layout == bench_row(devices, DIAGNOSTICS)
+    row = BenchRow(devices, PAPER, DIAGNOSTICS)
+    assert tuple(f.name for f in BENCH) == BENCH_FIELDS
+    assert row.layout == bench_row(devices, BENCH, DIAGNOSTICS)
     assert row.layout.names == SIM_ROW.names + ("d_u_hat", "chi_r") + BENCH_FIELDS + tuple(
         device_latency_column(n) for n in devices)
-    assert BenchRow(devices).layout.names == SIM_ROW.names + BENCH_FIELDS + tuple(
+    assert BenchRow(devices, PAPER).layout.names == SIM_ROW.names + BENCH_FIELDS + tuple(
         device_latency_column(n) for n in devices)
     record = array("d", [100.0 + i for i in range(len(STATE))])
     out = _output()
     row.values[row.latency["propeller"]] = math.nan  # what the exchange steps write
     row.values[row.latency["rudder"]] = 812.0
     bench = dict(zip(BENCH_FIELDS, (11.0, 12.0, 13.0, 14.0, 15.0), strict=True))
-    values = row.write(3, 0.03, record, out, *bench.values())
+    values = row.write(3, 0.03, record, out, (11.0, 13.0), array("d", (12.0, 14.0)), 15.0)
     got = {name: values[i] for name, i in row.layout.index.items()}
     state = {name: record[i] for name, i in STATE.index.items()}
     assert {n: got[n] for n in VEHICLE + DISTURBANCE + APPLIED} == {
@@ -151,19 +162,26 @@ def test_the_bench_row_takes_the_applied_forces_from_the_plant_and_its_own_field
     assert row.vehicle(record) == tuple(state[n] for n in VEHICLE)
     assert row.sensed(record) == tuple(state[n] for n in MEASURED)
     assert not set(MEASURED) & set(row.layout.names)  # exact sensors: no measured columns
-    assert FEEDBACK.names == ("speed_rad_s", "angle_rad")
+    assert feedback_layout(PAPER).names == ("propeller_speed_rad_s", "rudder_angle_rad")
+    assert "tau_v" not in row.layout.names  # the paper's set gives no sway force
+    # a set with a sway force records the one the plant applied, from its record
+    sway = BenchRow(["bow"], PAPER[:1], sway=True)
+    got = dict(zip(sway.layout.names, sway.write(3, 0.03, record, out, (1.0,), (2.0,), 3.0),
+                   strict=True))
+    assert got["tau_v"] == state["tau_v"] and got["propeller_speed_sp_rad_s"] == 1.0
+    assert actuators_in(row.layout.names) == list(PAPER)  # the readers find the pairs again
 
 
 def test_with_sensors_modelled_the_bench_row_records_the_measured_state_beside_the_true() -> None:
     devices = ["propeller", "rudder"]
-    row = BenchRow(devices, DIAGNOSTICS, measured=True)
-    assert row.layout == bench_row(devices, DIAGNOSTICS, measured=True)
+    row = BenchRow(devices, PAPER, DIAGNOSTICS, measured=True)
+    assert row.layout == bench_row(devices, BENCH, DIAGNOSTICS, measured=True)
     assert row.layout.names == SIM_ROW.names + MEASURED + ("d_u_hat", "chi_r") + (
         BENCH_FIELDS + tuple(device_latency_column(n) for n in devices))
     assert row.layout.units["psi_meas"] == "rad" and row.layout.units["u_meas"] == "m/s"
     record = array("d", [100.0 + i for i in range(len(STATE))])
     out = _output()
-    values = row.write(3, 0.03, record, out, 11.0, 12.0, 13.0, 14.0, 15.0)
+    values = row.write(3, 0.03, record, out, (11.0, 13.0), (12.0, 14.0), 15.0)
     got = {name: values[i] for name, i in row.layout.index.items()}
     state = {name: record[i] for name, i in STATE.index.items()}
     assert {n: got[n] for n in VEHICLE + DISTURBANCE + APPLIED + MEASURED} == {
@@ -200,7 +218,7 @@ def test_a_generated_packer_reads_each_field_from_the_first_source_that_has_it()
     with pytest.raises(ValueError, match="has no parameter"):
         tick.generate_packer("row", src, ("other",), sources[:1])
     with pytest.raises(ValueError, match="distinct plain names"):
-        BenchRow(["propeller"], bench=(*BENCH, Field("torque-nm", "N m")))
+        BenchRow(["propeller"], PAPER, extra=(Field("torque-nm", "N m"),))
     # a record's fields taken from an object in runs of consecutive fields, splatted whole
     runs = tick.field_runs(target, "ghiaf")
     assert runs == (("f",), ("a", "g", "h", "i"))
@@ -221,22 +239,22 @@ def test_a_generated_packer_reads_each_field_from_the_first_source_that_has_it()
 
 def test_a_new_bench_column_is_one_field_and_every_packer_and_reader_carries_it(
         tmp_path: Path) -> None:
-    # what docs/develop.md says a new column is: one more Field in hil.tick.BENCH (here
-    # given as the layout's bench fields) and its value passed to BenchRow.write by name
+    # what docs/develop.md says a new column is: one more Field in hil.tick.bench_fields
+    # (here given as its extra fields) and its value passed to BenchRow.write by name
     torque = Field("torque_nm", "N m", kept=True)
-    bench = (*BENCH, torque)
+    bench = bench_fields(PAPER, extra=(torque,))
     devices = ["propeller", "rudder"]
     latencies = tuple(device_latency_column(n) for n in devices)
-    row = BenchRow(devices, DIAGNOSTICS, measured=True, bench=bench)
+    row = BenchRow(devices, PAPER, DIAGNOSTICS, measured=True, extra=(torque,))
     layout = row.layout
-    assert layout == bench_row(devices, DIAGNOSTICS, measured=True, bench=bench)
+    assert layout == bench_row(devices, bench, DIAGNOSTICS, measured=True)
     assert layout.names == SIM_ROW.names + MEASURED + ("d_u_hat", "chi_r") + BENCH_FIELDS + (
         "torque_nm",) + latencies
     assert layout.units["torque_nm"] == "N m" and layout.kept[-3:] == ("torque_nm", *latencies)
     record = array("d", [100.0 + i for i in range(len(STATE))])
     out = _output()
     row.values[row.latency["rudder"]] = 812.0
-    values = row.write(3, 0.03, record, out, 11.0, 12.0, 13.0, 14.0, 15.0, torque_nm=16.0)
+    values = row.write(3, 0.03, record, out, (11.0, 13.0), (12.0, 14.0), 15.0, torque_nm=16.0)
     state = {name: record[i] for name, i in STATE.index.items()}
     expected = {"tick": 3.0, "t": 0.03} | {n: state[n] for n in VEHICLE + DISTURBANCE + APPLIED
                                            + MEASURED} | {
@@ -257,7 +275,7 @@ def test_a_new_bench_column_is_one_field_and_every_packer_and_reader_carries_it(
     assert {n: float(c[0]) for n, c in columns.items()} == got
     assert "torque_nm" in reserved_columns(bench) and "torque_nm" not in reserved_columns()
     with pytest.raises(TypeError, match="torque_nm"):  # a packer that is not given it refuses
-        row.write(3, 0.03, record, out, 11.0, 12.0, 13.0, 14.0, 15.0)
+        row.write(3, 0.03, record, out, (11.0, 13.0), (12.0, 14.0), 15.0)
 
 
 TICK_MODULES = ("hil/sim/loop.py", "hil/bench/plant_process.py",

@@ -17,11 +17,11 @@ import pytest
 from controller.base import ControlOutput
 from controller.contract import Diagnostic
 from controller.proposed import ProposedController
-from hil.bench.layout import row_layout
+from hil.bench.layout import feedback_layout, row_layout
 from hil.config.loader import load_config
 from hil.sim.loop import simulate
 from hil.sim.run import run_to_dir
-from hil.tick import FEEDBACK, STATE
+from hil.tick import STATE
 from plant.disturbances import Disturbance3
 from plant.params import State
 
@@ -89,33 +89,36 @@ PROPOSED = (
 """The proposed controller's declared diagnostics, after the state."""
 
 BENCH_TAIL = (
-    ("speed_sp_rad_s", "rad/s", "propeller speed setpoint sent to the drive"),
-    ("speed_rad_s", "rad/s", "propeller speed the drive reported"),
-    ("angle_sp_rad", "rad", "rudder angle setpoint sent to the servo"),
-    ("angle_rad", "rad", "rudder angle the servo reported"),
+    ("propeller_speed_sp_rad_s", "rad/s", "propeller speed setpoint sent to the device of "
+                                          "propeller"),
+    ("propeller_speed_rad_s", "rad/s", "propeller speed the device of propeller reported"),
+    ("rudder_angle_sp_rad", "rad", "rudder angle setpoint sent to the device of rudder"),
+    ("rudder_angle_rad", "rad", "rudder angle the device of rudder reported"),
     ("lateness_us", "us", "how late the tick woke"),
     ("propeller_latency_us", "us", "exchange latency of a device"),
     ("rudder_latency_us", "us", "exchange latency of a device"),
 )
-"""The bench's columns after the simulation's (v90_sm150.yaml: its two devices)."""
+"""The bench's columns after the simulation's (v90_sm150.yaml: its two actuators and their
+devices; each actuator's columns are its name and signal since issue 20, item 1)."""
 
 STATE_FIELDS = ("t", "x", "y", "psi", "u", "v", "r", "d_u", "d_v", "d_r", "tau_u", "tau_r",
-                "x_meas", "y_meas", "psi_meas", "u_meas", "v_meas", "r_meas")
+                "tau_v", "x_meas", "y_meas", "psi_meas", "u_meas", "v_meas", "r_meas")
 """The plant's shared-memory record, in order."""
 
 KEPT_EXACT = ("tick", "t", "x", "y", "psi", "u", "r", "x_F", "y_F", "psi_F", "x_e", "y_e",
               "psi_e", "e_psi", "psi_d", "u_d", "r_d", "tau_u_cmd", "tau_r_cmd", "tau_u",
-              "tau_r", "d_u", "d_v", "d_r", "d_u_hat", "d_v_hat", "d_r_hat", "lateness_us",
-              "propeller_latency_us", "rudder_latency_us")
+              "tau_r", "d_u", "d_v", "d_r", "d_u_hat", "d_v_hat", "d_r_hat",
+              "propeller_speed_sp_rad_s", "propeller_speed_rad_s", "rudder_angle_sp_rad",
+              "rudder_angle_rad", "lateness_us", "propeller_latency_us", "rudder_latency_us")
 """The bench's columns kept in memory for the metrics (v90_sm150.yaml), in row order."""
 
 RESERVED = frozenset((
     "tick", "t", "x", "y", "psi", "u", "v", "r", "w", "w_dot", "x_F", "y_F", "psi_F", "kappa",
     "x_e", "y_e", "psi_e", "e_psi", "psi_d", "beta", "u_d", "r_d", "r_d_dot", "tau_u_cmd",
-    "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r", "speed_sp_rad_s", "speed_rad_s",
-    "angle_sp_rad", "angle_rad", "lateness_us"))
+    "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r", "tau_v", "lateness_us"))
 """The names no controller's diagnostic may take (before issue 20; the measured state's are
-refused since)."""
+refused since; the actuators' columns depend on the declared set, so a clash with one is
+refused when the bench's row is laid out, and the sway force's name is reserved)."""
 
 
 def schema_of(path: Path) -> list[tuple[str, str, str, str]]:
@@ -167,9 +170,11 @@ def test_a_simulation_s_tick_table_has_today_s_columns_and_the_loop_s_values(
 
 def test_the_bench_s_shared_records_and_kept_columns_are_today_s() -> None:
     assert STATE.names == STATE_FIELDS
-    assert STATE.units == {name: unit for name, unit, _ in HEAD + MEASURED if name in STATE_FIELDS}
-    assert FEEDBACK.names == ("speed_rad_s", "angle_rad")
-    assert FEEDBACK.units == {"speed_rad_s": "rad/s", "angle_rad": "rad"}
+    assert STATE.units == {name: unit for name, unit, _ in HEAD + MEASURED if name in STATE_FIELDS
+                           } | {"tau_v": "N"}
+    feedback = feedback_layout(load_config(BENCH, []))
+    assert feedback.names == ("propeller_speed_rad_s", "rudder_angle_rad")
+    assert feedback.units == {"propeller_speed_rad_s": "rad/s", "rudder_angle_rad": "rad"}
     for sets, groups in (([], (HEAD, PROPOSED, BENCH_TAIL)),
                          (["plant.sensors.noise_u_m_s=0.05"], (HEAD, MEASURED, PROPOSED,
                                                                BENCH_TAIL))):

@@ -7,9 +7,10 @@ controller, then enable the drives and keep their links alive until ``t0``.
 
 Each tick, on the spinning :class:`~hil.realtime.clock.PeriodicClock`: read the plant state
 (seqlock; the controller steers on the measured state, :mod:`hil.bench.plant_process`),
-``controller.step``, allocate (tau_u, tau_r) to a propeller speed and a rudder angle setpoint,
-exchange with each device due this tick (the rudder's in a worker thread, overlapping the
-propeller's: :mod:`hil.bench.exchange`), publish the reported speed and angle to the plant,
+``controller.step``, allocate (tau_u, tau_r) to one setpoint per declared actuator
+(:mod:`hil.bench.actuation`), exchange with each actuator's device due this tick (all but the
+first in worker threads, overlapping the first one's: :mod:`hil.bench.exchange`), publish what
+the devices reported to the plant,
 push the tick's row into the ring for the recorder, beat the heartbeat, apply due faults, check
 the stop conditions. Any end -- completed, interrupted, a device fault, a stale plant, an
 overrun storm, SIGTERM from the death of the supervisor -- runs :func:`hil.bench.safety.make_safe`
@@ -24,6 +25,7 @@ import time
 import traceback
 from array import array
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING, Any
 
@@ -34,14 +36,14 @@ from hil.bench.actuation import build_allocation
 from hil.bench.child import enter_child
 from hil.bench.exchange import Attempt, BackgroundExchange, attempt
 from hil.bench.layout import (
-    DEVICE_SIGNALS,
-    PROPELLER,
-    RUDDER,
     WORDS,
     BenchJob,
     ProcState,
+    Role,
     Stop,
-    sensors_modelled,
+    bench_row_of,
+    feedback_layout,
+    roles,
 )
 from hil.bench.messages import (
     EXIT_COMPLETED,
@@ -77,7 +79,7 @@ from hil.realtime.clock import (
 from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
 from hil.realtime.stall import Stall, StallWatch
 from hil.realtime.witness import HostPauses
-from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, BenchRow
+from hil.tick import STATE
 
 if TYPE_CHECKING:
     from controller.base import ControlOutput
@@ -99,6 +101,20 @@ the exchanges resume) [s]."""
 PAUSE_MARGIN_S = 0.005
 """How far a host pause the witness saw may lie from a stall or an overrun and still explain
 it (both are judged by wakes a few milliseconds apart) [s]."""
+
+
+@dataclass(frozen=True)
+class Exchange:
+    """One driven actuator's exchange: its place in the setpoint and feedback records
+    (``index``), its device's name and driver, the signal exchanged, every how many ticks
+    (``divider``) and the worker thread that runs it (None: the control thread)."""
+
+    index: int
+    name: str
+    device: Device
+    signal: str
+    divider: int
+    worker: BackgroundExchange | None
 
 
 class Outbox:
@@ -147,7 +163,7 @@ def controller_main(job: BenchJob, conn: Connection) -> None:
     devices: dict[str, Device] = {}
     try:
         state_block = SeqlockBlock.attach(job.shm.state, STATE)
-        feedback = SeqlockBlock.attach(job.shm.feedback, FEEDBACK)
+        feedback = SeqlockBlock.attach(job.shm.feedback, feedback_layout(job.config))
         ring = RowRing.attach(job.shm.ring, job.shm.ring_width, job.shm.ring_capacity)
         blocks += [state_block, feedback, ring]
         loop = ControlLoop(job, outbox, words, state_block, feedback, ring, devices, terminated)
@@ -193,6 +209,10 @@ class ControlLoop:
         self.stalls_seen = 0
         self.last_stall: tuple[Stall, str] | None = None
         """The latest stall, with the sentence that says what it was."""
+        self.roles: tuple[Role, ...] = roles(job.config)
+        """The declared actuators, in order, each with the device that drives it."""
+        self.signal_of = {r.device: r.signal for r in self.roles if r.device is not None}
+        """The setpoint signal exchanged with each device."""
 
     # -- start-up -------------------------------------------------------------------------
 
@@ -220,10 +240,12 @@ class ControlLoop:
         if errors:
             raise errors[0]
         for name, device in self.devices.items():
-            wanted = DEVICE_SIGNALS.get(name)
+            wanted = self.signal_of.get(name)
             if wanted is not None and wanted not in device.setpoint_signals:
+                actuator = next(r.actuator for r in self.roles if r.device == name)
                 raise DeviceError(f"{name} ({specs[name].url}) takes "
-                                  f"{list(device.setpoint_signals)}, not the bench's '{wanted}'")
+                                  f"{list(device.setpoint_signals)}, not the '{wanted}' of the "
+                                  f"actuator {actuator} it drives")
         for name, device in self.devices.items():
             if self.terminated or self.words.u[self.words.slot("stop")]:
                 return   # stopped during start-up: open nothing more (run() then ends it)
@@ -261,7 +283,7 @@ class ControlLoop:
             self.outbox.event("device_enabled", tick=0, t=0.0, device=name)
         while drives and time.monotonic() < t0 - KEEPALIVE_S:
             for name, device in drives.items():
-                signal_name = DEVICE_SIGNALS.get(name, device.setpoint_signals[0])
+                signal_name = self.signal_of.get(name, device.setpoint_signals[0])
                 device.exchange({signal_name: 0.0}, self.settings.reply_timeout_s)
             self.beat()
             time.sleep(min(KEEPALIVE_S, max(0.0, t0 - KEEPALIVE_S - time.monotonic())))
@@ -310,7 +332,8 @@ class ControlLoop:
         emulator_cpu = {f"emulator:{n}": _process_cpu_s(p)
                         for n, p in self.emulator_pids().items()}
         outcome = make_safe(self.devices, self.failed, settings.safe_timeout_s,
-                            lambda kind, **f: outbox.event(kind, **f), settings.reply_timeout_s)
+                            lambda kind, **f: outbox.event(kind, **f), settings.reply_timeout_s,
+                            self.signal_of)
         self.finish(cpu_s=emulator_cpu, safe=outcome)
 
     def stop(self, status: RunStatus, reason: str, exit_code: int) -> None:
@@ -447,8 +470,8 @@ class ControlLoop:
         finally:   # also when the enable fails: prepare's worker and readers are released
             if self.stall_watch is not None:
                 self.stall_watch.stop()
-            if self.worker is not None:
-                self.worker.close()
+            for worker in self.workers:
+                worker.close()
             if self.host_pauses is not None:
                 self.host_pauses.close()
         clock = self.clock
@@ -477,12 +500,12 @@ class ControlLoop:
             out = control(tick, t, state)
             if out is None:
                 break
-            speed_sp, angle_sp = allocate(out.tau_u, out.tau_r, st[i_surge])
-            outcomes = exchange(tick, speed_sp, angle_sp)
+            setpoints = allocate(out.tau_u, out.tau_r, st[i_surge])
+            outcomes = exchange(tick, setpoints)
             if poll_stalls() != self.stalls_seen:   # before the outcomes are judged
                 check_stalls(t0)
-            settle(*outcomes)
-            if not record(tick, t, out, speed_sp, angle_sp, lateness) or check_stops(tick, t):
+            settle(outcomes)
+            if not record(tick, t, out, setpoints, lateness) or check_stops(tick, t):
                 break
             lateness = wait()
             if check_overruns():
@@ -490,9 +513,9 @@ class ControlLoop:
 
     def prepare(self) -> None:
         """Build what the ticks use: the controller and its allocation, the clock, the
-        rudder's worker, the tick's records and their precomputed places; reset the controller
+        exchange workers, the tick's records and their precomputed places; reset the controller
         on the plant's first state."""
-        from hil.controllers import build_controller, diagnostics_of, step_fault
+        from hil.controllers import build_controller, step_fault
         from plant.paths import build_path
 
         self.step_fault = step_fault
@@ -509,19 +532,15 @@ class ControlLoop:
         self.i_stop, self.i_beat = words.slot("stop"), words.slot("controller_heartbeat")
         self.i_tick, self.i_overruns = words.slot("controller_tick"), words.slot("overruns")
         self.i_missed, self.i_plant = words.slot("missed_cycles"), words.slot("plant_state")
-        names = list(job.config.devices)
-        self.propeller = self.devices.get(PROPELLER)
-        self.rudder = self.devices.get(RUDDER)
-        self.divider = {name: settings.device_divider(name) for name in names}
-        self.row = BenchRow(names, diagnostics_of(self.controller_name),
-                            sensors_modelled(job.config))
+        self.row = bench_row_of(job.config)
         if len(self.row.layout) != job.shm.ring_width:
             raise ValueError(f"the ring's rows have {job.shm.ring_width} fields, the tick's "
                              f"{len(self.row.layout)}")
         self.st = array("d", bytes(8 * len(STATE)))
-        self.fb = array("d", bytes(8 * len(FEEDBACK)))
+        self.fb = array("d", self.allocation.safe_setpoints)
+        """What each actuator's device last reported (its safe setpoint until then, and for
+        good when no device drives it)."""
         self.i_surge = STATE.index["u_meas"]  # the allocation's advance speed, as measured
-        self.i_speed, self.i_angle = FEEDBACK.indices((SPEED_ACTUAL, ANGLE_ACTUAL))
         self.stats_every = max(1, int(settings.control_rate_hz))
         self.real_devices = settings.treat_devices_as_real or any(
             not spec.url.startswith("emu://") for spec in job.config.devices.values())
@@ -535,10 +554,21 @@ class ControlLoop:
         self.clock = PeriodicClock(dt, spin_s=settings.realtime.spin_us * 1e-6,
                                    on_overrun=self._on_overrun)
         self.n_ticks = max(1, int(round(job.duration_s * settings.control_rate_hz)))
-        self.worker = (BackgroundExchange(RUDDER, self.rudder)
-                       if self.rudder is not None and self.propeller is not None
-                       and settings.parallel_exchange else None)
-        self.speed = self.angle = 0.0
+        driven = [r for r in self.roles if r.device is not None and r.device in self.devices]
+        parallel = settings.parallel_exchange and len(driven) > 1
+        self.workers: list[BackgroundExchange] = []
+        plan: list[Exchange] = []
+        for k, r in enumerate(driven):
+            assert r.device is not None
+            device = self.devices[r.device]
+            worker = BackgroundExchange(r.device, device) if parallel and k > 0 else None
+            if worker is not None:
+                self.workers.append(worker)
+            plan.append(Exchange(r.index, r.device, device, r.signal,
+                                 settings.device_divider(r.device), worker))
+        self.plan: tuple[Exchange, ...] = tuple(plan)
+        """Each driven actuator's exchange, in declaration order: the first in this thread,
+        the others each in a worker of its own when ``bench.parallel_exchange``."""
         self.last_seq, self.last_fresh, self.last_overruns = -1, 0.0, 0
         self.state_block.read_into(self.st)
         try:
@@ -598,53 +628,45 @@ class ControlLoop:
             return None
         return out
 
-    def exchange(self, tick: int, speed_sp: float, angle_sp: float
-                 ) -> tuple[Attempt | None, Attempt | None]:
-        """Send the setpoints to each device due this tick, the rudder's in the worker
-        thread while the propeller's runs here; (propeller, rudder) outcomes, None when not
-        due. Nothing raises here: both exchanges are over before :meth:`settle_exchanges`."""
+    def exchange(self, tick: int, setpoints: tuple[float, ...]) -> list[Attempt | None]:
+        """Send each actuator's setpoint to its device when due this tick, the workers' first
+        so that their exchanges overlap the one run here; the outcomes in :attr:`plan` order,
+        None where not due. Nothing raises here: every exchange is over before
+        :meth:`settle_exchanges`."""
         reply_timeout = self.settings.reply_timeout_s
-        rudder, worker = self.rudder, self.worker
-        rudder_due = rudder is not None and tick % self.divider[RUDDER] == 0
-        if rudder_due and worker is not None:
-            worker.submit({"angle_rad": angle_sp}, reply_timeout)
-        prop_outcome = None
-        if self.propeller is not None and tick % self.divider[PROPELLER] == 0:
-            prop_outcome = attempt(self.propeller, {"speed_rad_s": speed_sp}, reply_timeout)
-        rudder_outcome = None
-        if rudder is not None and rudder_due:
-            rudder_outcome = (worker.wait() if worker is not None else
-                              attempt(rudder, {"angle_rad": angle_sp}, reply_timeout))
-        return prop_outcome, rudder_outcome
+        plan = self.plan
+        outcomes: list[Attempt | None] = [None] * len(plan)
+        for x in plan:
+            if x.worker is not None and tick % x.divider == 0:
+                x.worker.submit({x.signal: setpoints[x.index]}, reply_timeout)
+        for k, x in enumerate(plan):
+            if x.worker is None and tick % x.divider == 0:
+                outcomes[k] = attempt(x.device, {x.signal: setpoints[x.index]}, reply_timeout)
+        for k, x in enumerate(plan):
+            if x.worker is not None and tick % x.divider == 0:
+                outcomes[k] = x.worker.wait()
+        return outcomes
 
-    def settle_exchanges(self, prop_outcome: Attempt | None,
-                         rudder_outcome: Attempt | None) -> None:
-        """Take the reported speed and angle from this tick's exchanges (:meth:`settle`; a
-        drive fault raises; a device not due keeps its last value and a NaN latency) and
-        publish them to the plant (seqlock)."""
-        if prop_outcome is not None:
-            self.speed = self.settle(PROPELLER, "speed_rad_s", prop_outcome)
-            assert self.propeller is not None
-            self.check_drive(PROPELLER, self.propeller, prop_outcome.reply)
-        elif self.propeller is not None:
-            self.row.values[self.row.latency[PROPELLER]] = math.nan
-        if rudder_outcome is not None:
-            self.angle = self.settle(RUDDER, "angle_rad", rudder_outcome)
-        elif self.rudder is not None:
-            self.row.values[self.row.latency[RUDDER]] = math.nan
-        fb = self.fb
-        fb[self.i_speed], fb[self.i_angle] = self.speed, self.angle
+    def settle_exchanges(self, outcomes: list[Attempt | None]) -> None:
+        """Take what each device reported this tick (:meth:`settle`; a drive fault raises; a
+        device not due keeps its last value and a NaN latency) and publish it to the plant
+        (seqlock)."""
+        fb, values, latency = self.fb, self.row.values, self.row.latency
+        for x, outcome in zip(self.plan, outcomes, strict=True):
+            if outcome is None:
+                values[latency[x.name]] = math.nan
+                continue
+            fb[x.index] = self.settle(x.name, x.signal, outcome)
+            self.check_drive(x.name, x.device, outcome.reply)
         self.feedback.write(fb)
 
-    def record(self, tick: int, t: float, out: ControlOutput, speed_sp: float, angle_sp: float,
+    def record(self, tick: int, t: float, out: ControlOutput, setpoints: tuple[float, ...],
                lateness_s: float) -> bool:
         """Push the tick's row into the ring for the recorder (a full ring drops it: one
         event), beat the heartbeat, and send the devices' counters once a second. False after
         stopping the run faulted when the output lacks a field the contract names."""
         try:
-            row = self.row.write(tick, t, self.st, out, speed_sp_rad_s=speed_sp,
-                                 speed_rad_s=self.speed, angle_sp_rad=angle_sp,
-                                 angle_rad=self.angle, lateness_us=lateness_s * 1e6)
+            row = self.row.write(tick, t, self.st, out, setpoints, self.fb, lateness_s * 1e6)
         except AttributeError as err:  # the controller's output breaks its contract
             self.stop(FAULTED, self.step_fault(self.controller_name, tick, t, err),
                       EXIT_CONTROLLER_FAULT)

@@ -20,10 +20,12 @@ key is optional: a missing, ``None`` or NaN value shows as ``-``.
 ``u``, ``v``, ``r``                  surge, sway [m/s], yaw rate [rad/s]
 ``u_d``, ``r_d``                     desired surge [m/s] and yaw rate [rad/s]
 ``x_e``, ``y_e``, ``psi_e``          along-track, cross-track [m] and heading error [rad]
-``tau_u``, ``tau_r``                 thrust [N] and yaw moment [N m] from the reported actuators
+``tau_u``, ``tau_r`` (``tau_v``)     thrust [N] and yaw moment [N m] (sway force [N]) from the
+                                     reported actuators
 ``tau_u_cmd``, ``tau_r_cmd``         thrust and yaw moment the controller demanded
-``speed_sp_rad_s``, ``speed_rad_s``  propeller shaft speed setpoint and actual [rad/s]
-``angle_sp_rad``, ``angle_rad``      rudder angle setpoint and actual [rad]
+``NAME_<q>_sp_<unit>``, ``NAME_<q>_<unit>``  each actuator's setpoint and actual, e.g.
+                                     ``propeller_speed_sp_rad_s`` [rad/s] (shown in rpm),
+                                     ``rudder_angle_rad`` [rad] (shown in deg)
 ``overruns``                         missed control cycles so far
 ``lateness_p50_us`` ... ``_max_us``  control tick lateness percentiles [us]
 ``devices``                          ``{NAME: {ok, state, latency_p50_us, latency_p99_us,
@@ -48,6 +50,8 @@ from rich.live import Live
 from rich.panel import Panel
 from rich.progress_bar import ProgressBar
 from rich.text import Text
+
+from hil.tick import actuators_in
 
 RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 """Shaft speed [rad/s] -> [rpm]."""
@@ -235,18 +239,41 @@ def _table(out: Text, key: Column, columns: list[Column], width: int) -> None:
             _line(out, [(c[2][row][0], size(c), c[1], c[2][row][1]) for c in shown], " " * sep)
 
 
+_SHOWN = {"rad/s": ("rpm", ".0f", RAD_S_TO_RPM), "rad": ("deg", ".2f", DEG)}
+"""How an actuator's unit is shown: (unit shown, format, scale or converter)."""
+
+_AXES = (("surge tau_u", "tau_u", "tau_u_cmd", "N"), ("yaw tau_r", "tau_r", "tau_r_cmd", "N m"),
+         ("sway tau_v", "tau_v", "", "N"))
+
+
 def _actuators_block(out: Text, s: Mapping[str, Any], width: int) -> None:
+    """One row per actuator found in the snapshot (setpoint, actual) beside one per axis of
+    the generalised forces (produced, demanded; sway only when the snapshot has it)."""
     n = _number
-    key: Column = ("actuator", "<", [("propeller [rpm]", "dim"), ("rudder [deg]", "dim")])
+    found = actuators_in(s)
+    shown = [_SHOWN.get(a.unit, (a.unit, ".3g", 1.0)) for a in found]
+    axes = [axis for axis in _AXES if axis[1] != "tau_v" or axis[1] in s]
+    rows = max(len(found), len(axes))
+    blank = ("", "")
+
+    def per_actuator(cell: Any) -> list[tuple[str, str]]:
+        cells = [cell(a, *fmt) for a, fmt in zip(found, shown, strict=True)]
+        return cells + [blank] * (rows - len(cells))
+
+    def per_axis(cell: Any) -> list[tuple[str, str]]:
+        cells = [cell(*axis) for axis in axes]
+        return cells + [blank] * (rows - len(cells))
+
+    key: Column = ("actuator", "<", per_actuator(lambda a, unit, f, k: (
+        f"{a.actuator} [{unit}]", "dim")))
     _table(out, key, [
-        ("setpoint", ">", [(_fmt(n(s, "speed_sp_rad_s"), ".0f", RAD_S_TO_RPM), ""),
-                           (_fmt(n(s, "angle_sp_rad"), ".2f", DEG), "")]),
-        ("actual", ">", [(_fmt(n(s, "speed_rad_s"), ".0f", RAD_S_TO_RPM), ""),
-                         (_fmt(n(s, "angle_rad"), ".2f", DEG), "")]),
-        ("force", ">", [(f"{_fmt(n(s, 'tau_u'), '.1f')} N", ""),
-                        (f"{_fmt(n(s, 'tau_r'), '.1f')} N m", "")]),
-        ("demanded", ">", [(f"{_fmt(n(s, 'tau_u_cmd'), '.1f')} N", ""),
-                           (f"{_fmt(n(s, 'tau_r_cmd'), '.1f')} N m", "")]),
+        ("setpoint", ">", per_actuator(lambda a, unit, f, k: (_fmt(n(s, a.setpoint), f, k), ""))),
+        ("actual", ">", per_actuator(lambda a, unit, f, k: (_fmt(n(s, a.feedback), f, k), ""))),
+        ("force", "<", per_axis(lambda label, col, cmd, unit: (label, "dim"))),
+        ("produced", ">", per_axis(lambda label, col, cmd, unit: (
+            f"{_fmt(n(s, col), '.1f')} {unit}", ""))),
+        ("demanded", ">", per_axis(lambda label, col, cmd, unit: (
+            f"{_fmt(n(s, cmd), '.1f')} {unit}" if cmd else "", ""))),
     ], width)
 
 

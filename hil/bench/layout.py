@@ -5,8 +5,8 @@ Four blocks (see ``docs/bench.md``); the fields of the records are the tick's na
 
 - ``state`` (:data:`hil.tick.STATE`, seqlock, written by the plant): time, vehicle state, the
   disturbance and the forces the plant applied;
-- ``feedback`` (:data:`hil.tick.FEEDBACK`, seqlock, written by the controller): what the
-  devices reported, which the plant turns into forces;
+- ``feedback`` (:func:`feedback_layout`, seqlock, written by the controller): what each
+  actuator's device reported, which the plant turns into forces;
 - ``words`` (:data:`WORDS`, one writer per word): start time, go/stop requests, process states,
   heartbeats, overrun counters;
 - ``ring`` (:class:`~hil.realtime.shm.RowRing`): one row of :func:`hil.tick.bench_row` per
@@ -19,19 +19,67 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import TYPE_CHECKING, Any
 
-from hil.config.bench import BENCH_DEVICES, BenchSettings
+from hil.config.bench import BenchSettings
 from hil.controllers import diagnostics_of
-from hil.tick import ANGLE_ACTUAL, SPEED_ACTUAL, bench_row
+from hil.tick import ActuatorColumns, BenchRow, bench_fields, bench_row
+from hil.tick import feedback_layout as _feedback_layout
 
 if TYPE_CHECKING:
     from hil.config.loader import Config
     from hil.tick import Layout
+    from plant.actuator import Actuator
+    from plant.actuator_set import ActuatorSet
 
-PROPELLER, RUDDER = BENCH_DEVICES
-"""Device names under ``devices:`` of the propeller drive (its signal ``speed_rad_s``) and the
-rudder servo (``angle_rad``)."""
-DEVICE_SIGNALS = {PROPELLER: SPEED_ACTUAL, RUDDER: ANGLE_ACTUAL}
-"""The setpoint (and feedback) signal the bench exchanges with each device."""
+
+@dataclass(frozen=True)
+class Role:
+    """One declared actuator as the bench drives it: the device that drives it (None when the
+    config has none for it: it then stays at its safe setpoint), the signal exchanged with
+    that device (``speed_rad_s``, ``angle_rad``, in ``unit``), its row columns and its place
+    in the setpoint and feedback records (``index``)."""
+
+    actuator: str
+    device: str | None
+    signal: str
+    unit: str
+    columns: ActuatorColumns
+    index: int
+    safe_setpoint: float
+
+
+def actuator_columns(actuator: Actuator) -> ActuatorColumns:
+    """The setpoint and feedback columns of ``actuator`` in the bench's rows:
+    ``NAME_<quantity>_sp_<unit>`` and ``NAME_<signal>`` (``rudder_angle_sp_rad`` and
+    ``rudder_angle_rad`` for the rudder's ``angle_rad``)."""
+    quantity, _, unit = actuator.signal.partition("_")
+    return ActuatorColumns(f"{actuator.name}_{quantity}_sp_{unit}",
+                           f"{actuator.name}_{actuator.signal}", actuator.unit)
+
+
+def actuator_set(config: Config) -> ActuatorSet:
+    """The declared actuators of ``config`` (:mod:`hil.config.actuators`), built."""
+    return config.actuators.build()
+
+
+def roles(config: Config, actuators: ActuatorSet | None = None) -> tuple[Role, ...]:
+    """Each declared actuator of ``config`` as the bench drives it, in declaration order."""
+    built = actuator_set(config) if actuators is None else actuators
+    out = []
+    for i, (decl, a) in enumerate(zip(config.actuators.decls, built, strict=True)):
+        device = decl.device if decl.device in config.devices else None
+        out.append(Role(a.name, device, a.signal, a.unit, actuator_columns(a), i,
+                        a.safe_setpoint))
+    return tuple(out)
+
+
+def has_sway(actuators: ActuatorSet) -> bool:
+    """Whether an actuator of the set gives a sway force (the rows then record ``tau_v``)."""
+    return any(a.axis[1] != 0.0 for a in actuators)
+
+
+def feedback_layout(config: Config) -> Layout:
+    """The ``feedback`` block's record: what each actuator's device reported."""
+    return _feedback_layout([r.columns for r in roles(config)])
 
 WORDS = ("t0", "go", "stop", "plant_stop", "plant_state", "controller_state",
          "plant_heartbeat", "controller_heartbeat", "controller_tick", "overruns",
@@ -99,7 +147,18 @@ def sensors_modelled(config: Config) -> bool:
 
 def row_layout(config: Config) -> Layout:
     """The layout of the bench's tick rows for ``config``: :func:`hil.tick.bench_row` of its
-    devices, its controller's diagnostics and, when :func:`sensors_modelled`, the measured
-    state."""
-    return bench_row(list(config.devices), diagnostics_of(config.scenario.controller.name),
-                     sensors_modelled(config))
+    devices, its actuators' columns, its controller's diagnostics and, when
+    :func:`sensors_modelled`, the measured state."""
+    built = actuator_set(config)
+    bench = bench_fields([r.columns for r in roles(config, built)], has_sway(built))
+    return bench_row(list(config.devices), bench,
+                     diagnostics_of(config.scenario.controller.name), sensors_modelled(config))
+
+
+def bench_row_of(config: Config) -> BenchRow:
+    """The :class:`BenchRow` the controller process writes for ``config`` (its layout is
+    :func:`row_layout`'s)."""
+    built = actuator_set(config)
+    return BenchRow(list(config.devices), [r.columns for r in roles(config, built)],
+                    diagnostics_of(config.scenario.controller.name), sensors_modelled(config),
+                    has_sway(built))

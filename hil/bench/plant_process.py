@@ -3,8 +3,9 @@
 At each of its deadlines (``bench.plant_rate_hz``, sleeping, never spinning) it integrates
 the vehicle up to the deadline's time with the forces held since the last one (several RK4
 steps when deadlines were missed, so plant time stays locked to wall time), publishes the
-state, then reads the devices' reported speed and angle and turns them into the thrust and yaw
-moment for the next interval (zero-order hold).
+state, then reads what each declared actuator's device reported and turns it into the surge
+force, sway force and yaw moment for the next interval (zero-order hold), the sum of the
+actuators' forces (:meth:`plant.actuator_set.ActuatorSet.forces`).
 
 The vehicle's navigation sensors live here too (:mod:`plant.sensors`, from ``plant.sensors``,
 the simulation's model): every plant step (missed ones included, so the delay and the update
@@ -26,9 +27,15 @@ from array import array
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING, cast
 
-from hil.bench.actuation import actuator_physics
 from hil.bench.child import enter_child
-from hil.bench.layout import WORDS, BenchJob, ProcState, sensors_modelled
+from hil.bench.layout import (
+    WORDS,
+    BenchJob,
+    ProcState,
+    actuator_set,
+    feedback_layout,
+    sensors_modelled,
+)
 from hil.bench.messages import PLANT_STOPPED, Failed, Message, PlantDone, Ready
 from hil.realtime.clock import (
     PeriodicClock,
@@ -37,7 +44,7 @@ from hil.realtime.clock import (
     cpu_index,
 )
 from hil.realtime.shm import SeqlockBlock, WordBlock
-from hil.tick import ANGLE_ACTUAL, FEEDBACK, SPEED_ACTUAL, STATE, VEHICLE_STATE, pack_state
+from hil.tick import STATE, VEHICLE_STATE, pack_state
 from plant.disturbances import build_disturbance
 from plant.model import Coefficients, rk4_step
 from plant.sensors import Sensors
@@ -61,7 +68,7 @@ def plant_main(job: BenchJob, conn: Connection) -> None:
     if terminated is None:
         return
     state_block = SeqlockBlock.attach(job.shm.state, STATE)
-    feedback = SeqlockBlock.attach(job.shm.feedback, FEEDBACK)
+    feedback = SeqlockBlock.attach(job.shm.feedback, feedback_layout(job.config))
     words = WordBlock.attach(job.shm.words, WORDS)
     try:
         _run(job, conn, state_block, feedback, words, terminated)
@@ -86,7 +93,7 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
     settings = job.settings
     coeffs = Coefficients(scenario.plant.vehicle)
     disturbance = build_disturbance(scenario.plant.disturbance)
-    physics = actuator_physics(job.config)
+    forces = actuator_set(job.config).forces
     dt = 1.0 / settings.plant_rate_hz
     rt = settings.realtime
     notices = configure_realtime(RealtimeRequest(
@@ -99,11 +106,10 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
     measure = sensors.measure if sensors is not None else _exact
     measured = measure(0, state)
     out = array("d", bytes(8 * len(STATE)))
-    fb = array("d", bytes(8 * len(FEEDBACK)))
-    i_speed, i_angle = FEEDBACK.indices((SPEED_ACTUAL, ANGLE_ACTUAL))
+    fb = array("d", bytes(8 * len(feedback.layout)))
     i_u, i_v, i_r = VEHICLE_STATE.indices(("u", "v", "r"))
     d = disturbance(0.0, state[i_u], state[i_v], state[i_r])
-    pack_state(out, 0.0, state, d, 0.0, 0.0, measured)
+    pack_state(out, 0.0, state, d, 0.0, 0.0, 0.0, measured)
     state_block.write(out)
 
     u = words.u
@@ -122,12 +128,12 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
     clock = PeriodicClock(dt, spin=False)
     clock.start(words.f[words.slot("t0")])
     u[i_state] = ProcState.RUNNING
-    tau_u = tau_r = 0.0
+    tau_u = tau_r = tau_v = 0.0
     last_cycle = 0
     reason = PLANT_STOPPED
     while True:
         for step in range(last_cycle + 1, clock.cycle + 1):
-            state = rk4_step(coeffs, state, tau_u, tau_r, d, dt)
+            state = rk4_step(coeffs, state, tau_u, tau_r, d, dt, tau_v)
             measured = measure(step, state)
         last_cycle = clock.cycle
         t = clock.cycle * dt
@@ -137,7 +143,7 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
                                         for i, x in enumerate(state)))
         u_m_s = state[i_u]
         d = disturbance(t, u_m_s, state[i_v], state[i_r])
-        pack_state(out, t, state, d, tau_u, tau_r, measured)
+        pack_state(out, t, state, d, tau_u, tau_r, tau_v, measured)
         state_block.write(out)
         u[i_beat] += 1
         if not all(map(math.isfinite, state)):
@@ -145,7 +151,7 @@ def _run(job: BenchJob, conn: Connection, state_block: SeqlockBlock, feedback: S
             reason = f"the plant state became non-finite at t = {t:.3f} s"
             break
         feedback.read_into(fb)
-        tau_u, tau_r = physics.forces(fb[i_speed], fb[i_angle], u_m_s)
+        tau_u, tau_v, tau_r = forces(fb, u_m_s)
         if u[i_stop] or terminated:
             break
         clock.wait()

@@ -1,7 +1,7 @@
 """The safe sequence that ends every bench run, and the watch that decides when to run it.
 
-:func:`make_safe` puts every device in its safe state (the propeller's OFF1 ramp to zero speed,
-the rudder to centre) -- each device tried even when another fails --, waits a bounded time
+:func:`make_safe` puts every device in its safe state (a drive's OFF1 ramp to zero speed,
+a servo to centre) -- each device tried even when another fails --, waits a bounded time
 for them to get there, and reports what each one reached. :class:`OverrunStorm` counts overruns
 in a sliding window.
 """
@@ -15,7 +15,6 @@ from typing import Any
 
 from drivers.base import Device
 from drivers.contracts import Drive
-from hil.bench.layout import DEVICE_SIGNALS
 
 SETTLED = {"speed_rad_s": 2.1, "angle_rad": 0.01}
 """How close to zero a reported signal must be for its device to count as safe [SI units]. A
@@ -35,8 +34,10 @@ EventFn = Callable[..., None]
 """``events(kind, **fields)``: how the safe sequence reports what it did."""
 
 
-def _signal_of(name: str, device: Device) -> str | None:
-    signal_name = DEVICE_SIGNALS.get(name)
+def _signal_of(name: str, device: Device, signals: Mapping[str, str]) -> str | None:
+    """The signal by which device ``name`` is judged safe: its actuator's (``signals``), else
+    the first of its feedback signals :data:`SETTLED` knows."""
+    signal_name = signals.get(name)
     if signal_name in device.feedback_signals:
         return signal_name
     return next((s for s in device.feedback_signals if s in SETTLED), None)
@@ -50,11 +51,15 @@ def _settled(device: Device, signal_name: str | None, reading: Mapping[str, floa
 
 
 def make_safe(devices: Mapping[str, Device], failed: set[str], timeout_s: float,
-              events: EventFn, reply_timeout_s: float | None = None) -> dict[str, Any]:
+              events: EventFn, reply_timeout_s: float | None = None,
+              signals: Mapping[str, str] | None = None) -> dict[str, Any]:
     """Command the safe state on every open device, then wait up to ``timeout_s`` [s] for the
-    reported speed/angle to reach :data:`SETTLED`. ``failed`` names devices whose link is
-    known dead: they are still tried once, without waiting. Returns, per device, whether the
-    command was delivered and the last reading."""
+    reported signal of each (``signals``: device -> the signal of the actuator it drives;
+    default: the first its feedback has that :data:`SETTLED` knows) to reach
+    :data:`SETTLED`. ``failed`` names devices whose link is known dead: they are still tried
+    once, without waiting. Returns, per device, whether the command was delivered and the last
+    reading."""
+    signals = signals or {}
     outcome: dict[str, Any] = {}
     for name, device in devices.items():
         tries = 1 if name in failed else SAFE_TRIES
@@ -75,7 +80,7 @@ def make_safe(devices: Mapping[str, Device], failed: set[str], timeout_s: float,
     while waiting:
         for name in sorted(waiting):
             device = devices[name]
-            signal_name = _signal_of(name, device)
+            signal_name = _signal_of(name, device, signals)
             try:  # an exchange of the safe setpoint keeps the link's heartbeat alive
                 reading = (device.exchange({signal_name: 0.0}, reply_timeout_s)
                            if signal_name in device.setpoint_signals

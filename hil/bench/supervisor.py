@@ -27,7 +27,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hil.bench.controller_process import controller_main
-from hil.bench.layout import WORDS, BenchJob, ProcState, ShmNames, Stop, row_layout
+from hil.bench.layout import (
+    WORDS,
+    BenchJob,
+    ProcState,
+    ShmNames,
+    Stop,
+    feedback_layout,
+    roles,
+    row_layout,
+)
 from hil.bench.messages import (
     EXIT_ERROR,
     EXIT_INTERRUPTED,
@@ -48,7 +57,7 @@ from hil.data.rundir import RunStatus
 from hil.realtime.clock import cpu_index
 from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
 from hil.realtime.witness import PAUSE_RECORD, HostPauses, PauseWitness, cpus_other_than
-from hil.tick import FEEDBACK, LATENESS, STATE, device_latency_column
+from hil.tick import LATENESS, STATE, device_latency_column
 
 if TYPE_CHECKING:
     from drivers.base import Device
@@ -179,7 +188,7 @@ class Supervisor:
         try:
             state = SeqlockBlock.create(STATE)
             blocks.append(state)
-            feedback = SeqlockBlock.create(FEEDBACK)
+            feedback = SeqlockBlock.create(feedback_layout(self.config))
             blocks.append(feedback)
             words = WordBlock.create(WORDS)
             blocks.append(words)
@@ -559,8 +568,9 @@ class Supervisor:
         def events(kind: str, **fields: Any) -> None:
             self.event(kind, **fields)
 
+        signals = {r.device: r.signal for r in roles(self.config) if r.device is not None}
         self.outcome.safe = make_safe(devices, set(), self.settings.safe_timeout_s, events,
-                                      self.settings.reply_timeout_s)
+                                      self.settings.reply_timeout_s, signals)
         close_all(devices, events)
 
     def _open_for_safe_state(self, name: str, spec: DeviceSpec) -> Device | None:

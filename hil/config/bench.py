@@ -1,5 +1,6 @@
-"""The ``bench:`` section of a config: rates, real-time settings, supervision and safety limits,
-and the bench's device names (the one place they are written).
+"""The ``bench:`` section of a config: rates, real-time settings, supervision and safety limits
+(the bench's actuators and the devices that drive them are the ``actuators:`` section:
+:mod:`hil.config.actuators`).
 
 Every field has a default, so a config needs no ``bench:`` section to run on emulators. The
 control rate is ``controller.rate_hz`` (the loader fills :attr:`BenchSettings.control_rate_hz`
@@ -10,34 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 from hil.errors import ConfigError
-
-if TYPE_CHECKING:
-    from hil.config.loader import DeviceSpec
-
-PROPELLER = "propeller"
-RUDDER = "rudder"
-BENCH_DEVICES = (PROPELLER, RUDDER)
-"""The device names the bench exchanges with: the propeller's shaft speed, the rudder's angle."""
-
-DEVICE_LIMITS = {PROPELLER: "limits.max_speed_rad_s", RUDDER: "limits.angle_rad"}
-"""The option of each bench device that bounds its setpoint (|speed| [rad/s], |angle| [rad]):
-the driver enforces it and the allocation saturates to it."""
-
-
-def device_limit(spec: DeviceSpec) -> float | None:
-    """The setpoint bound of bench device ``spec`` (:data:`DEVICE_LIMITS`), read from its
-    backend's options; None when its backend has no such option."""
-    path = DEVICE_LIMITS.get(spec.name)
-    if path is None or spec.options is None:
-        return None
-    value: object = spec.options
-    for part in path.split("."):   # a declared Options object, or a backend's plain mapping
-        value = value.get(part) if isinstance(value, Mapping) else getattr(value, part, None)
-    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) \
-        else None
 
 
 def _f(default: Any, doc: str, unit: str = "", **limits: Any) -> Any:
@@ -88,9 +64,13 @@ class BenchSettings:
     acknowledge_faults: bool = _f(
         False, "acknowledge a fault a drive reports at the start (STW1 bit 7) before enabling "
         "it, with an event; off: a drive in fault ends the run before anything moves")
+    allocation_priority: tuple[str, str] = field(default=("yaw", "surge"), metadata={
+        "doc": "which demand a constrained allocation (any actuator set but the paper's "
+               "propeller + rudder) meets first when the actuators cannot meet both: yaw, "
+               "surge or surge, yaw (docs/allocation.md)", "unit": ""})
     parallel_exchange: bool = _f(
-        True, "exchange with the rudder in a worker thread while the propeller's exchange runs, "
-        "so a tick waits for the longer of the two instead of their sum")
+        True, "exchange with every device but the first in a worker thread of its own while the "
+        "first one's exchange runs, so a tick waits for the longest instead of their sum")
     reply_timeout_s: float | None = _f(
         None, "bound on one device exchange (null: the driver's default)", "s", min=1e-4,
         max=10.0)
@@ -137,10 +117,9 @@ class BenchSettings:
 def check_settings(settings: BenchSettings, device_names: list[str]) -> None:
     """Cross-field checks the schema cannot express; ConfigError on ``bench.<key>`` or
     ``devices.<name>``."""
-    for name in device_names:
-        if name not in BENCH_DEVICES:
-            raise ConfigError(f"devices.{name}", "one of the bench's actuators, "
-                              f"{' or '.join(BENCH_DEVICES)}", name)
+    if sorted(settings.allocation_priority) != ["surge", "yaw"]:
+        raise ConfigError("bench.allocation_priority", "the two demands in the order they are "
+                          "met, [yaw, surge] or [surge, yaw]", list(settings.allocation_priority))
     for name, rate in settings.device_rates_hz.items():
         key = f"bench.device_rates_hz.{name}"
         if name not in device_names:

@@ -4,8 +4,8 @@ A config file is one YAML mapping. Its top-level keys are the fields of
 :class:`~hil.config.scenario.Scenario` (plant, controller, path, ...), plus:
 
 - ``bench:`` the real-time settings (:class:`hil.config.bench.BenchSettings`);
-- ``actuators:`` the propeller and rudder physics of the bench
-  (:class:`plant.actuators.ActuatorSpec`);
+- ``actuators:`` the vehicle's actuators, each driven by a device (a list, or the paper's
+  propeller and rudder as a mapping: :mod:`hil.config.actuators`);
 - ``devices:`` a mapping NAME -> {url: str, emulator: {...}, ...driver options}: the options
   are built into the backend's declared ``Options`` dataclass, the ``emulator:`` mapping into
   the emulator's (:func:`drivers.registry.device_options`), each with its defaults;
@@ -16,8 +16,8 @@ The layers, in order of precedence: the YAML file, then ``--set KEY=VALUE`` over
 command-line flags (``--duration``, ``--controller``), applied to the data before it is built
 once, through the same builder (:mod:`drivers.schema`): every check sees what the run runs.
 Dependent values are derived, never given twice: the bench's control rate is
-``controller.rate_hz`` (100 Hz by default when the config has devices, 1 kHz without), the
-rudder's travel for the actuator physics is ``devices.rudder.limits.angle_rad``, an emulator's
+``controller.rate_hz`` (100 Hz by default when the config has devices, 1 kHz without), an
+actuator's setpoint range is its device's limit, an emulator's
 link settings are its driver's. Every mistake is a
 :class:`~hil.errors.ConfigError` whose message names the file, the dotted key path and what was
 expected.
@@ -36,14 +36,15 @@ import yaml
 
 from drivers.registry import device_options, emulator_class, emulator_model
 from hil.config import schema
-from hil.config.bench import RUDDER, BenchSettings, device_limit
+from hil.config.actuators import Actuators, resolve_actuators
+from hil.config.actuators import to_data as actuators_data
+from hil.config.bench import BenchSettings
 from hil.config.overrides import apply_overrides, parse_override
 from hil.config.record import RecordSpec
 from hil.config.scenario import Scenario
 from hil.controllers import pop_sections, resolve_sections
 from hil.errors import ConfigError
 from hil.vehicles import anchor, expand
-from plant.actuators import ActuatorSpec
 
 SECTIONS: dict[str, type | tuple[str, str] | None] = {
     "campaign": ("hil.campaign.spec", "CampaignSpec"),
@@ -93,7 +94,7 @@ class Config:
     file: str
     scenario: Scenario
     bench: BenchSettings = field(default_factory=BenchSettings)
-    actuators: ActuatorSpec = field(default_factory=ActuatorSpec)
+    actuators: Actuators = field(default_factory=lambda: resolve_actuators(None, {}))
     devices: dict[str, DeviceSpec] = field(default_factory=dict)
     faults: list[Any] = field(default_factory=list)
     """The ``faults:`` list as written (checked by :func:`hil.config.checks.validate`)."""
@@ -226,7 +227,7 @@ def resolve(data: Mapping[str, Any], file: str = "<config>") -> Config:
         derived={"control_rate_hz": "controller.rate_hz"},
         given={"control_rate_hz": scenario.controller.rate_hz if devices
                else BENCH_CONTROL_RATE_HZ})
-    actuators = _actuators(data.get("actuators"), devices)
+    actuators = resolve_actuators(data.get("actuators"), devices)
     sections = {name: _build_section(name, spec, data[name])
                 for name, spec in SECTIONS.items() if name in data}
     metrics = data.get("metrics")
@@ -234,21 +235,6 @@ def resolve(data: Mapping[str, Any], file: str = "<config>") -> Config:
                   devices=devices, faults=_faults(data.get("faults")), sections=sections,
                   named="name" in data,
                   window_given=isinstance(metrics, Mapping) and "window_start_s" in metrics)
-
-
-def _actuators(value: Any, devices: Mapping[str, DeviceSpec]) -> ActuatorSpec:
-    """The ``actuators:`` section, the rudder's travel taken from the rudder device's limit."""
-    spec: ActuatorSpec = schema.build(ActuatorSpec, value, "actuators")
-    rudder = devices.get(RUDDER)
-    travel = None if rudder is None else device_limit(rudder)
-    if travel is not None:
-        try:
-            spec = dataclasses.replace(spec, rudder=dataclasses.replace(
-                spec.rudder, max_angle_rad=travel))
-        except ValueError as err:
-            raise ConfigError(f"devices.{RUDDER}.limits.angle_rad",
-                              f"a travel the rudder's physics accepts ({err})", travel) from None
-    return spec
 
 
 def _build_section(name: str, spec: type | tuple[str, str] | None, value: Any) -> Any:
@@ -301,7 +287,7 @@ def to_data(config: Config) -> dict[str, Any]:
     data["controller"].update(data["controller"].pop("sections"))  # controller.<name>: {...}
     if config.devices:
         data["bench"] = schema.dump(config.bench, {"control_rate_hz": "controller.rate_hz"})
-        data["actuators"] = schema.dump(config.actuators)
+        data["actuators"] = actuators_data(config.actuators)
         devices: dict[str, Any] = {}
         for name, spec in config.devices.items():
             entry: dict[str, Any] = {"url": spec.url, **schema.dump(spec.options)}

@@ -17,6 +17,7 @@ from drivers.registry import (
     registered,
 )
 from hil.config import schema
+from hil.config.actuators import ActuatorEntry
 from hil.config.bench import BenchSettings
 from hil.config.record import RECORD_SECTION, RecordSpec
 from hil.config.scenario import Scenario
@@ -135,8 +136,18 @@ def reference_markdown(plugins: bool = False) -> str:
                       "`ticks.parquet` (a simulation, a bench run, a campaign's point); "
                       "[run-directory.md](run-directory.md).",
                       schema.reference(RecordSpec, RECORD_SECTION))
-    lines += _section("`actuators:`", "The propeller and rudder physics the bench's plant "
-                      "applies and the allocation inverts.",
+    lines += _section("`actuators:` as a list", "The vehicle's actuators, one entry each, "
+                      "every one driven by a device under `devices:` "
+                      "([allocation.md](allocation.md)): `actuators: [{name: port, kind: "
+                      "propeller, y_m: -0.3}, ...]`. Each kind's `params` are its physics "
+                      "(`propeller`/`thruster`: the `actuators.propeller.*` keys below, "
+                      "`rudder`/`fin`: `actuators.rudder.*`, `tunnel_thruster`: "
+                      "plant/tunnel.py's TunnelParams).",
+                      schema.reference(ActuatorEntry, "actuators[]"))
+    lines += _section("`actuators:` as the paper's mapping", "The paper's propeller (device "
+                      "`propeller`) and rudder (device `rudder`): their physics, which the "
+                      "bench's plant applies and the allocation inverts; the default when a "
+                      "config has no `actuators:`.",
                       _actuator_rows())
     for scheme in _own(DEVICES_GROUP):
         backend = backend_class(scheme, "devices.NAME.url")

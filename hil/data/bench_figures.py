@@ -3,11 +3,15 @@
 - Figure 13: the desired path (the virtual target's trace ``x_F, y_F``) and the actual path.
 - Figure 14: the path-following errors (``x_e, y_e, psi_e``) and the velocity following
   (``u`` vs ``u_d``, ``v``, ``r`` vs ``r_d``).
-- Figure 15: the actual control inputs: propeller shaft speed and rudder angle, each setpoint
-  vs what the device reported, and the thrust and yaw moment the controller demanded vs what
-  the reported actuators produced.
+- Figure 15: the actual control inputs: each declared actuator's setpoint vs what its device
+  reported (the paper's propeller shaft speed and rudder angle), and the thrust and yaw moment
+  the controller demanded vs what the reported actuators produced (and the sway force they
+  gave, for a set with one).
 
-Only a bench run (one with device columns, :func:`has_device_columns`) has these figures;
+The actuators are found in the tick table by their column pairs (:func:`hil.tick.actuators_in`:
+``NAME_<quantity>_sp_<unit>`` beside ``NAME_<quantity>_<unit>``), so the figures need nothing
+but the table and the run's ``config.yaml`` for the limits. Only a bench run (one with actuator
+columns, :func:`has_device_columns`) has these figures;
 ``hil report`` calls :func:`draw_bench_figures` for it. Plotting uses matplotlib's object API
 (``Figure``, no pyplot), so it needs no display and leaves no global state behind.
 """
@@ -22,12 +26,9 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from hil.config.bench import DEVICE_LIMITS
+from hil.config.actuators import DEVICE_LIMITS, PAPER_PROPELLER, PAPER_RUDDER
 from hil.data.rundir import CONFIG_FILE, read_config, read_ticks, ticks_path
-from hil.tick import ANGLE_ACTUAL, ANGLE_SETPOINT, SPEED_ACTUAL, SPEED_SETPOINT
-
-DEVICE_COLUMNS = (SPEED_SETPOINT, SPEED_ACTUAL, ANGLE_SETPOINT, ANGLE_ACTUAL)
-"""The columns that make a run a bench run."""
+from hil.tick import actuators_in
 
 FIGURE_FILES = ("fig13_bench_path.png", "fig14_bench_errors.png", "fig15_bench_inputs.png")
 
@@ -37,10 +38,15 @@ DPI = 120
 Ticks = Mapping[str, np.ndarray]
 
 
+def display(unit: str) -> tuple[float, str]:
+    """(scale, unit shown) of an actuator's column in a figure: rad/s as rpm, rad as deg."""
+    return ((RAD_S_TO_RPM, "rpm") if unit == "rad/s" else
+            (180.0 / math.pi, "deg") if unit == "rad" else (1.0, unit))
+
+
 def has_device_columns(columns: Sequence[str] | Mapping[str, object]) -> bool:
-    """Whether a tick table (its column names) comes from a bench run with devices."""
-    names = set(columns)
-    return all(column in names for column in DEVICE_COLUMNS)
+    """Whether a tick table (its column names) comes from a bench run with actuators."""
+    return bool(actuators_in(columns))
 
 
 def _column(ticks: Ticks, name: str) -> np.ndarray | None:
@@ -58,9 +64,10 @@ def _plot(ax: Axes, ticks: Ticks, name: str, label: str, scale: float = 1.0,
 
 def read_limits(path: str | Path) -> dict[str, float]:
     """The limits a run's resolved ``config.yaml`` gives, for the figures: ``tau_u_min``,
-    ``tau_u_max``, ``tau_r_min``, ``tau_r_max`` [N, N m], ``max_speed_rad_s`` and
-    ``angle_rad`` (the devices' speed and angle limits). Missing ones are left out; a missing
-    or unreadable file gives none."""
+    ``tau_u_max``, ``tau_r_min``, ``tau_r_max`` [N, N m] and each actuator's setpoint range
+    as ``NAME.min``, ``NAME.max`` [its unit] (a list's ``limits``; for the paper's mapping the
+    devices' ``limits.max_speed_rad_s`` and ``limits.angle_rad``, symmetric). Missing ones are
+    left out; a missing or unreadable file gives none."""
     data = read_config(path)
     found: dict[str, float] = {}
 
@@ -76,10 +83,26 @@ def read_limits(path: str | Path) -> dict[str, float]:
     devices = data.get("devices") if isinstance(data, Mapping) else None
     devices = devices if isinstance(devices, Mapping) else {}
 
-    for device, path in DEVICE_LIMITS.items():  # "limits.max_speed_rad_s", "limits.angle_rad"
+    actuators = data.get("actuators") if isinstance(data, Mapping) else None
+    if isinstance(actuators, list):
+        for entry in actuators:
+            if isinstance(entry, Mapping) and isinstance(entry.get("limits"), Mapping):
+                bounds: dict[str, float] = {}
+                for end in ("min", "max"):
+                    take(entry["limits"], end)
+                    if end in found:
+                        bounds[end] = found.pop(end)
+                found.update({f"{entry.get('name')}.{end}": v for end, v in bounds.items()})
+        return found
+    paper = ((PAPER_PROPELLER, DEVICE_LIMITS["speed_rad_s"]),
+             (PAPER_RUDDER, DEVICE_LIMITS["angle_rad"]))
+    for device, option in paper:  # "limits.max_speed_rad_s", "limits.angle_rad"
         section = devices.get(device)
-        group, key = path.split(".")
+        group, key = option.split(".")
         take(section.get(group) if isinstance(section, Mapping) else None, key)
+        if key in found:
+            bound = found.pop(key)
+            found[f"{device}.min"], found[f"{device}.max"] = -bound, bound
     return found
 
 
@@ -144,30 +167,37 @@ def figure_errors(ticks: Ticks) -> Figure:
 
 
 def figure_inputs(ticks: Ticks, limits: Mapping[str, float] | None = None) -> Figure:
-    """Figure 15: actuator setpoints vs reported values, and demanded vs produced forces,
-    with the limits (see :func:`read_limits`) as dotted lines."""
+    """Figure 15: each actuator's setpoint vs its reported value (top row), and the demanded
+    vs produced forces (bottom row), with the limits (see :func:`read_limits`) as dotted
+    lines."""
     lim = dict(limits or {})
-    fig = Figure(figsize=(11, 7), layout="constrained")
-    axes = fig.subplots(2, 2, sharex=True)
-    deg = 180.0 / math.pi
-    speed_max, angle_max = lim.get("max_speed_rad_s"), lim.get("angle_rad")
-    _plot(axes[0, 0], ticks, SPEED_SETPOINT, "setpoint", RAD_S_TO_RPM, linestyle="--",
-          color="r")
-    _plot(axes[0, 0], ticks, SPEED_ACTUAL, "actual (drive)", RAD_S_TO_RPM, color="b")
-    _limit_lines(axes[0, 0], [speed_max], RAD_S_TO_RPM)
-    _finish(axes[0, 0], "propeller speed [rpm]")
-    _plot(axes[0, 1], ticks, ANGLE_SETPOINT, "setpoint", deg, linestyle="--", color="r")
-    _plot(axes[0, 1], ticks, ANGLE_ACTUAL, "actual (servo)", deg, color="b")
-    _limit_lines(axes[0, 1], [angle_max, None if angle_max is None else -angle_max], deg)
-    _finish(axes[0, 1], "rudder angle [deg]")
-    _plot(axes[1, 0], ticks, "tau_u_cmd", "demanded", 1.0, linestyle="--", color="r")
-    _plot(axes[1, 0], ticks, "tau_u", "from reported speed", 1.0, color="b")
-    _limit_lines(axes[1, 0], [lim.get("tau_u_min"), lim.get("tau_u_max")])
-    _finish(axes[1, 0], "thrust tau_u [N]")
-    _plot(axes[1, 1], ticks, "tau_r_cmd", "demanded", 1.0, linestyle="--", color="r")
-    _plot(axes[1, 1], ticks, "tau_r", "from reported angle", 1.0, color="b")
-    _limit_lines(axes[1, 1], [lim.get("tau_r_min"), lim.get("tau_r_max")])
-    _finish(axes[1, 1], "yaw moment tau_r [N m]")
+    pairs = actuators_in(ticks)
+    forces = [("tau_u", "thrust tau_u [N]", "tau_u_cmd"), ("tau_r", "yaw moment tau_r [N m]",
+                                                          "tau_r_cmd")]
+    if _column(ticks, "tau_v") is not None:
+        forces.append(("tau_v", "sway force tau_v [N]", ""))
+    width = max(len(pairs), len(forces))
+    fig = Figure(figsize=(5.5 * width, 7), layout="constrained")
+    axes = fig.subplots(2, width, sharex=True, squeeze=False)
+    for k, pair in enumerate(pairs):
+        ax = axes[0, k]
+        scale, shown = display(pair.unit)
+        _plot(ax, ticks, pair.setpoint, "setpoint", scale, linestyle="--", color="r")
+        _plot(ax, ticks, pair.feedback, "actual (device)", scale, color="b")
+        _limit_lines(ax, [lim.get(f"{pair.actuator}.min"), lim.get(f"{pair.actuator}.max")],
+                     scale)
+        _finish(ax, f"{pair.label} [{shown}]")
+    for k, (column, ylabel, demanded) in enumerate(forces):
+        ax = axes[1, k]
+        if demanded:
+            _plot(ax, ticks, demanded, "demanded", 1.0, linestyle="--", color="r")
+        _plot(ax, ticks, column, "from the reported actuators", 1.0, color="b")
+        axis = column.removeprefix("tau_")
+        _limit_lines(ax, [lim.get(f"tau_{axis}_min"), lim.get(f"tau_{axis}_max")])
+        _finish(ax, ylabel)
+    for row in range(2):
+        for k in range(len(pairs) if row == 0 else len(forces), width):
+            axes[row, k].set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle("Fig. 15: actual control inputs, setpoint vs actual (bench)")
@@ -179,7 +209,8 @@ def draw_bench_figures(run_dir: str | Path) -> list[Path]:
     beside it; returns their paths (none when the run has no device columns or no ticks)."""
     run_dir = Path(run_dir)
     ticks = read_ticks(ticks_path(run_dir))
-    if not has_device_columns(ticks) or not len(ticks[DEVICE_COLUMNS[0]]):
+    pairs = actuators_in(ticks)
+    if not pairs or not len(ticks[pairs[0].setpoint]):
         return []
     limits = read_limits(run_dir / CONFIG_FILE)
     figures = (figure_path(ticks), figure_errors(ticks), figure_inputs(ticks, limits))

@@ -40,6 +40,7 @@ import pyarrow.parquet as pq
 
 from hil.data.child_writer import end_writer_child
 from hil.data.pipe import ending_signals_deferred
+from hil.tick import actuators_in
 
 TICKS_PARQUET = "ticks.parquet"
 TICKS_CSV = "ticks.csv"
@@ -91,10 +92,8 @@ DOCS: dict[str, str] = {
     "x_meas": "x as the sensors measured it", "y_meas": "y as the sensors measured it",
     "psi_meas": "psi as the sensors measured it", "u_meas": "u as the sensors measured it",
     "v_meas": "v as the sensors measured it", "r_meas": "r as the sensors measured it",
-    "speed_sp_rad_s": "propeller speed setpoint sent to the drive",
-    "speed_rad_s": "propeller speed the drive reported",
-    "angle_sp_rad": "rudder angle setpoint sent to the servo",
-    "angle_rad": "rudder angle the servo reported", "lateness_us": "how late the tick woke",
+    "tau_v": "sway force the reported actuators produced",
+    "lateness_us": "how late the tick woke",
 }
 """What each known column means (docs/run-directory.md has them with their units)."""
 
@@ -102,9 +101,13 @@ DOCS: dict[str, str] = {
 def schema(columns: Sequence[str], units: Mapping[str, str],
            metadata: Mapping[str, str] | None = None) -> pa.Schema:
     """The float64 schema of a tick table: each field with its ``unit`` and ``doc``."""
+    docs = dict(DOCS)
+    for pair in actuators_in(columns):
+        docs[pair.setpoint] = f"{pair.label} setpoint sent to the device of {pair.actuator}"
+        docs[pair.feedback] = f"{pair.label} the device of {pair.actuator} reported"
     fields = [pa.field(name, pa.float64(), metadata={
         "unit": units.get(name, ""),
-        "doc": DOCS.get(name, "exchange latency of a device" if name.endswith("_latency_us")
+        "doc": docs.get(name, "exchange latency of a device" if name.endswith("_latency_us")
                         else "")}) for name in columns]
     return pa.schema(fields, metadata=dict(metadata or {}))
 
