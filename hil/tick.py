@@ -180,16 +180,23 @@ class ActuatorColumns(NamedTuple):
     @property
     def actuator(self) -> str:
         """The actuator's name (the columns' prefix, before the quantity)."""
-        return self.setpoint.partition(SETPOINT_MARK)[0].rsplit("_", 1)[0]
+        return self._head.rsplit("_", 1)[0]
 
     @property
     def label(self) -> str:
         """``NAME quantity`` (``rudder angle``), for figures and tables."""
-        return self.setpoint.partition(SETPOINT_MARK)[0].replace("_", " ")
+        return self._head.replace("_", " ")
+
+    @property
+    def _head(self) -> str:
+        head, mark, _ = self.setpoint.partition(SETPOINT_MARK)
+        return head if mark else self.setpoint.removesuffix(SETPOINT_END)
 
 
 SETPOINT_MARK = "_sp_"
 """What an actuator's setpoint column has between its name and quantity and its unit."""
+SETPOINT_END = "_sp"
+"""How the setpoint column of a signal with no unit suffix (``command``) ends."""
 
 
 def actuators_in(names: Iterable[str]) -> list[ActuatorColumns]:
@@ -204,6 +211,8 @@ def actuators_in(names: Iterable[str]) -> list[ActuatorColumns]:
         if mark and head and suffix and f"{head}_{suffix}" in present:
             found.append(ActuatorColumns(column, f"{head}_{suffix}", suffix.replace("_", "/", 1)
                                          if suffix.count("_") == 1 else suffix))
+        elif column.endswith(SETPOINT_END) and column[:-len(SETPOINT_END)] in present:
+            found.append(ActuatorColumns(column, column[:-len(SETPOINT_END)], ""))
     return found
 
 

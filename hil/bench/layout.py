@@ -50,10 +50,12 @@ class Role:
 def actuator_columns(actuator: Actuator) -> ActuatorColumns:
     """The setpoint and feedback columns of ``actuator`` in the bench's rows:
     ``NAME_<quantity>_sp_<unit>`` and ``NAME_<signal>`` (``rudder_angle_sp_rad`` and
-    ``rudder_angle_rad`` for the rudder's ``angle_rad``)."""
+    ``rudder_angle_rad`` for the rudder's ``angle_rad``; a signal without a unit suffix,
+    ``command``: ``NAME_command_sp`` and ``NAME_command``)."""
     quantity, _, unit = actuator.signal.partition("_")
-    return ActuatorColumns(f"{actuator.name}_{quantity}_sp_{unit}",
-                           f"{actuator.name}_{actuator.signal}", actuator.unit)
+    setpoint = (f"{actuator.name}_{quantity}_sp_{unit}" if unit
+                else f"{actuator.name}_{quantity}_sp")
+    return ActuatorColumns(setpoint, f"{actuator.name}_{actuator.signal}", actuator.unit)
 
 
 def actuator_set(config: Config) -> ActuatorSet:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hil.bench.dashboard import Dashboard
-from hil.bench.layout import row_layout
+from hil.bench.layout import actuator_set, roles, row_layout
 from hil.bench.supervisor import Outcome, Supervisor
 from hil.config.bench import BenchSettings
 from hil.config.loader import Config, to_yaml
@@ -146,6 +146,35 @@ def _pct_us(values: np.ndarray, q: float) -> float | None:
     return round(float(np.percentile(values, q)), 1) if values.size else None
 
 
+def _extreme(values: np.ndarray, pick: Any) -> float | None:
+    values = values[np.isfinite(values)]
+    return float(pick(values)) if values.size else None
+
+
+def actuator_metrics(config: Config, rows: np.ndarray, columns: tuple[str, ...],
+                     rate_hz: float) -> dict[str, Any]:
+    """Per declared actuator, for ``metrics.json``: its device, unit and setpoint limits, the
+    extremes of the setpoints sent and of what the device reported, and how long the
+    setpoint sat at a limit (``at_limit_s`` [s]: the allocation saturated it)."""
+    out: dict[str, Any] = {}
+    built = actuator_set(config)
+    for role, actuator in zip(roles(config, built), built, strict=True):
+        sp_col, fb_col = role.columns.setpoint, role.columns.feedback
+        sp = rows[:, columns.index(sp_col)] if rows.size else np.empty(0)
+        fb = rows[:, columns.index(fb_col)] if rows.size else np.empty(0)
+        lo, hi = actuator.setpoint_min, actuator.setpoint_max
+        tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+        at_limit = int(np.count_nonzero((np.abs(sp - lo) <= tol) | (np.abs(sp - hi) <= tol)))
+        out[role.actuator] = {
+            "kind": actuator.kind, "device": role.device, "unit": role.unit,
+            "limits": [lo, hi],
+            "setpoint_min": _extreme(sp, np.min), "setpoint_max": _extreme(sp, np.max),
+            "feedback_min": _extreme(fb, np.min), "feedback_max": _extreme(fb, np.max),
+            "at_limit_s": round(at_limit / rate_hz, 6),
+        }
+    return out
+
+
 def bench_metrics(config: Config, settings: BenchSettings, duration_s: float, outcome: Outcome,
                   columns: tuple[str, ...]) -> dict[str, Any]:
     """``metrics.json`` of a bench run: status, timing, devices, and the simulation's
@@ -192,6 +221,7 @@ def bench_metrics(config: Config, settings: BenchSettings, duration_s: float, ou
         for key in ("requests", "errors", "retries", "timeouts", "reconnects"):
             stats.setdefault(key, None)
         metrics["devices"][name] = stats
+    metrics["actuators"] = actuator_metrics(config, rows, columns, rate)
     if ticks:  # config is at the bench's rate: controller.rate_hz is bench.control_rate_hz
         metrics.update(sim_metrics(config.scenario,
                                    {name: rows[:, i] for i, name in enumerate(columns)}))

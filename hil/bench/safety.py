@@ -35,10 +35,12 @@ EventFn = Callable[..., None]
 
 
 def _signal_of(name: str, device: Device, signals: Mapping[str, str]) -> str | None:
-    """The signal by which device ``name`` is judged safe: its actuator's (``signals``), else
-    the first of its feedback signals :data:`SETTLED` knows."""
+    """The signal by which device ``name`` is judged safe: its actuator's (``signals``) when
+    :data:`SETTLED` knows it, else the first of its feedback signals that it knows; None
+    when it knows none (a plug-in kind's ``command``): the device then counts as safe once it
+    took the safe-state command and answered a read."""
     signal_name = signals.get(name)
-    if signal_name in device.feedback_signals:
+    if signal_name in device.feedback_signals and signal_name in SETTLED:
         return signal_name
     return next((s for s in device.feedback_signals if s in SETTLED), None)
 
