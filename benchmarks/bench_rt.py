@@ -1,5 +1,7 @@
 """Real-time benchmark of the bench: ``hil run bench_configs/v90_sm150.yaml`` on the emulators,
-both devices exchanged every tick, at 100 Hz and 500 Hz (60 s each by default).
+both devices exchanged every tick, at 100 Hz and 500 Hz (60 s each by default), then each of the
+other shipped actuator sets (``--sets``: the twin thrusters, the propeller + rudder + tunnel
+thruster) at 100 Hz with the witness on: overruns, lateness and each device's latency.
 
 For each rate it prints the overruns, the tick lateness p50/p99/max, each device's exchange
 latency and the CPU use of each process, and, as the baseline measured in the same run, the
@@ -16,6 +18,7 @@ witness costs the controller: the lateness p50 and p99 with it against without i
 in the same sitting (issue 18: no worse than 5 % apart).
 
     python benchmarks/bench_rt.py [--duration 60] [--rates 100 500] [--witness both]
+                                  [--sets v90x2_s7.yaml v90_sm150_tunnel.yaml]
 """
 
 from __future__ import annotations
@@ -59,7 +62,12 @@ def bare_clock(rate_hz: float, seconds: float) -> dict[str, Any]:
     return result
 
 
-def bench_run(rate_hz: float, seconds: float, out: Path, witness: bool) -> dict[str, Any]:
+SETS = ("v90x2_s7.yaml", "v90_sm150_tunnel.yaml")
+"""The other shipped actuator sets, run at 100 Hz after the paper's."""
+
+
+def bench_run(rate_hz: float, seconds: float, out: Path, witness: bool,
+              config: Path = CONFIG) -> dict[str, Any]:
     """One bench run on the emulators, with ``hil run``'s host-pause witness or without it;
     its metrics.json (with a witness, its overruns split into those a host pause explains and
     the others)."""
@@ -68,7 +76,7 @@ def bench_run(rate_hz: float, seconds: float, out: Path, witness: bool) -> dict[
             "--set", f"bench.host_pause_witness={str(witness).lower()}"]
     if rate_hz > 200:
         sets += ["--set", "devices.rudder.emulator.baud=1000000"]
-    command = [HIL, "run", str(CONFIG), "--duration", f"{seconds:g}", "--no-live",
+    command = [HIL, "run", str(config), "--duration", f"{seconds:g}", "--no-live",
                "--no-figures", "--out", str(out), *sets]
     done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
     metrics: dict[str, Any] = json.loads((out / "metrics.json").read_text())
@@ -81,9 +89,11 @@ def _f(value: Any, spec: str = ".1f") -> str:
     return "-" if value is None else format(value, spec)
 
 
-def report(rate_hz: float, m: dict[str, Any], bare: dict[str, Any], witness: bool) -> None:
+def report(rate_hz: float, m: dict[str, Any], bare: dict[str, Any], witness: bool,
+           config: Path = CONFIG) -> None:
     ticks = m["ticks"] or 1
-    print(f"\n== {rate_hz:g} Hz, witness {'on' if witness else 'off'}, {m['ticks']} ticks, "
+    print(f"\n== {config.name} at {rate_hz:g} Hz, witness {'on' if witness else 'off'}, "
+          f"{m['ticks']} ticks, "
           f"status {m['status']} (exit {m['exit_code']}) {m['stderr']}")
     print(f"overruns            {m['overruns']} ({100.0 * m['overruns'] / ticks:.3f} % of ticks), "
           f"{m['missed_cycles']} cycles missed; plant overruns {m['plant_overruns']}")
@@ -119,6 +129,8 @@ def main() -> int:
     parser.add_argument("--bare-s", type=float, default=10.0, help="seconds of the bare loop")
     parser.add_argument("--witness", choices=("on", "off", "both"), default="both",
                         help="run with hil run's host-pause witness, without, or both")
+    parser.add_argument("--sets", nargs="*", default=list(SETS),
+                        help="other bench configs (bench_configs/) to run at 100 Hz")
     args = parser.parse_args()
     modes = {"on": (True,), "off": (False,), "both": (True, False)}[args.witness]
     with tempfile.TemporaryDirectory(prefix="bench_rt-") as tmp:
@@ -138,6 +150,11 @@ def main() -> int:
                                  f"(ratio {_f(ratio, '.3f')})")
                 print(f"witness cost at {rate:g} Hz: lateness with / without: "
                       + "; ".join(parts))
+        bare = bare_clock(100.0, args.bare_s) if args.sets else {}
+        for name in args.sets:
+            config = ROOT / "bench_configs" / name
+            run = bench_run(100.0, args.duration, Path(tmp) / f"set-{config.stem}", True, config)
+            report(100.0, run, bare, True, config)
     return 0
 
 
