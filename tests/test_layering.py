@@ -321,6 +321,7 @@ FUNCTION_IMPORTS: dict[str, tuple[str, frozenset[str]]] = {
     "hil/cli/run.py": (_COMMAND, frozenset({"hil.bench.runner", "hil.data.report",
                                             "hil.sim.run"})),
     "hil/cli/compare.py": (_COMMAND, frozenset({"hil.sim.compare"})),
+    "hil/cli/check.py": (_COMMAND, frozenset({"hil.bench.actuation", "controller.allocators"})),
     "hil/cli/report.py": (_COMMAND, frozenset({"hil.bench.rebuild", "hil.data.report",
                                                "hil.sim.compare", "hil.campaign.sweep"})),
     "hil/cli/export.py": (_COMMAND, frozenset({"hil.data.parquet_ticks"})),

@@ -24,9 +24,32 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(f"{config.file}: valid: {scenario}")
     for line in lines:
         print(f"  {line}")
+    if config.devices:
+        for line in actuator_lines(config):
+            print(f"  {line}")
     (start, end), why = planned_window(config)
     print(f"  metrics over [{start:g}, {end:g}] s as planned: {why}")
     return 0
+
+
+def actuator_lines(config: Config) -> list[str]:
+    """One line per declared actuator (its kind, device and setpoint range) and one for the
+    allocation the bench will use."""
+    from controller.allocators import PerAxisAllocator
+    from hil.bench.actuation import build_allocation
+
+    allocation = build_allocation(config)
+    lines = []
+    for a in allocation.actuators:
+        device = config.actuators.device_of(a.name)
+        driven = device if device in config.devices else "no device: held at its safe setpoint"
+        lines.append(f"actuator {a.name}: {a.kind} driven by {driven}, setpoint "
+                     f"[{a.setpoint_min:g}, {a.setpoint_max:g}] {a.unit}")
+    first, second = config.bench.allocation_priority
+    lines.append("allocation: the exact per-axis inverse (the paper's set)"
+                 if isinstance(allocation, PerAxisAllocator) else
+                 f"allocation: constrained, {first} first, then {second}, then least effort")
+    return lines
 
 
 def scenario_line(config: Config, faults: int | None = None) -> str:
