@@ -11,7 +11,9 @@ the timer's own cost printed apart) over a stream of demands, and prints p50/p99
 - ``paper``: ``controller.allocation.Allocation`` on the declared-actuator layer (what the bench
   calls today), and ``paper/per-axis``: the same set through ``allocator_for``;
 - ``twin``, ``over``, ``quad``: the constrained allocation (``PrioritisedAllocator``) of twin
-  thrusters at y = +-0.3 m; propeller + rudder + bow tunnel thruster; twin + rudder + tunnel.
+  thrusters at y = +-0.3 m; propeller + rudder + bow tunnel thruster; twin + rudder + tunnel;
+- each shipped bench config's own allocation (``hil.bench.actuation.build_allocation`` of
+  ``bench_configs/NAME.yaml``, what the bench calls each tick), named after the config.
 
 Two streams per set: ``reach`` (demands the set can meet, at speeds in [0, 2] m/s: the
 pseudo-inverse or a redistribution) and ``beyond`` (every demand 1.5-4x out of reach: the
@@ -32,6 +34,8 @@ from pathlib import Path
 
 from controller.allocation import Allocation
 from controller.allocators import Allocator, allocator_for
+from hil.bench.actuation import build_allocation
+from hil.config.loader import load_config
 from plant.actuator import Actuator
 from plant.actuator_kinds import Rudder, Thruster, TunnelThruster
 from plant.actuators import BENCH_RUDDER, ActuatorSpec
@@ -40,6 +44,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from legacy_allocation import LegacyAllocation  # noqa: E402 - the baseline lives with the tests
 
 W = 314.16  # rad/s, every thruster's speed limit (the V90's 3000 rpm)
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ("v90_sm150.yaml", "v90x2_s7.yaml", "v90_sm150_tunnel.yaml")
+"""The shipped bench configs whose allocation is timed as the bench builds it."""
 
 Demand = tuple[float, float, float]
 
@@ -132,16 +140,20 @@ def main() -> None:
                            ("paper/per-axis", per_axis.setpoints)):
             per_call_us(call, demands[:1000])  # warm up
             rows.append((name, label, per_call_us(call, demands)))
-        for name, actuators in sets().items():
-            alloc: Allocator = allocator_for(actuators)
+        shipped = {Path(n).stem: build_allocation(load_config(ROOT / "bench_configs" / n))
+                    for n in SHIPPED if (ROOT / "bench_configs" / n).exists()}
+        built: dict[str, Allocator] = {name: allocator_for(actuators)
+                                       for name, actuators in sets().items()} | shipped
+        for name, alloc in built.items():
+            actuators = list(alloc.actuators)
             demands = stream(actuators, args.calls, rng, beyond)
             per_call_us(alloc.setpoints, demands[:1000])
             rows.append((name, label, per_call_us(alloc.setpoints, demands)))
     base = {label: statistics.median(t) for name, label, t in rows if name == "legacy"}
-    print(f"{'set':<16}{'stream':<8}{'p50 us':>9}{'p99 us':>9}{'max us':>9}{'x legacy':>10}")
+    print(f"{'set':<24}{'stream':<8}{'p50 us':>9}{'p99 us':>9}{'max us':>9}{'x legacy':>10}")
     for name, label, t in rows:
         p50 = statistics.median(t)
-        print(f"{name:<16}{label:<8}{p50:>9.2f}{pct(t, 99):>9.2f}{max(t):>9.1f}"
+        print(f"{name:<24}{label:<8}{p50:>9.2f}{pct(t, 99):>9.2f}{max(t):>9.1f}"
               f"{p50 / base[label]:>10.1f}")
 
 
