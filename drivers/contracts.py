@@ -87,7 +87,12 @@ class Emulator(Protocol):
         declares one, or the mapping); ConfigError if invalid; no I/O. Optional class
         attributes the configuration reads: ``Options`` (the options dataclass), ``DERIVED``
         (its options a config takes from the driver's, emulator option -> driver option) and
-        ``backend`` (the ``hil.devices`` name of its driver)."""
+        ``backend`` (the ``hil.devices`` name of its driver). An emulator several devices
+        can share (``emu://MODEL?KEY=GROUP``) declares ``SHARED_BY`` (KEY), a classmethod
+        ``check_share(name, options, members)`` (ConfigError naming both devices when
+        ``name`` cannot join; no I/O), ``join(name, options)`` (host one more device in the
+        running emulator) and ``member(name, method, *args, **kwargs)`` (a call as that
+        device sees it): :func:`drivers.emulation.share`."""
         ...
 
     def planned_url(self) -> str:

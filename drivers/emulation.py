@@ -5,6 +5,13 @@ The child builds the emulator registered for MODEL (the ``hil.emulators`` entry 
 sends back the URL its production driver opens (``s7://127.0.0.1:PORT``, ``/dev/pts/N?...``)
 and serves until the parent says stop or goes away (the pipe closes). ``close()`` stops and
 reaps the child; it is idempotent and bounded in time.
+
+Several devices can share one emulator process (``emu://v90?plc=stern``: two drives behind one
+soft-PLC): :func:`share` gives each its :class:`EmulatorShare`. The first device to arrive
+starts the process, each later one joins it (the emulator class's ``check_share``, then its
+``join`` in the child); the process lives until the last share is closed (reference counted,
+thread-safe: the bench builds its devices from a thread pool). A share's ``call`` reaches the
+emulator as that device (its ``member``), its ``kill`` kills the whole process.
 """
 
 from __future__ import annotations
@@ -12,11 +19,12 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import signal
+import threading
 from collections.abc import Mapping
 from multiprocessing.connection import Connection
 from typing import Any
 
-from drivers.errors import DeviceConnectionError, HilError
+from drivers.errors import ConfigError, DeviceConnectionError, HilError
 from drivers.plugins import emulator_class
 
 START_TIMEOUT_S = 20.0
@@ -71,6 +79,7 @@ class EmulatorProcess:
         self.url: str | None = None
         self._process: mp.process.BaseProcess | None = None
         self._conn: Connection | None = None
+        self._call_lock = threading.Lock()   # one request and its answer at a time
 
     @property
     def pid(self) -> int | None:
@@ -104,12 +113,16 @@ class EmulatorProcess:
 
     def call(self, method: str, *args: Any, **kwargs: Any) -> Any:
         """Call a method of the emulator in the child (fault injection, test inspection)."""
-        if self._conn is None:
-            raise DeviceConnectionError(f"{self.name}: emulator {self.model} is not running")
-        self._conn.send(("call", method, args, kwargs) if kwargs else ("call", method, args))
-        if not self._conn.poll(STOP_TIMEOUT_S):
-            raise DeviceConnectionError(f"{self.name}: emulator {self.model} did not answer")
-        kind, result = self._conn.recv()
+        with self._call_lock:
+            conn = self._conn
+            if conn is None:
+                raise DeviceConnectionError(
+                    f"{self.name}: emulator {self.model} is not running")
+            conn.send(("call", method, args, kwargs) if kwargs else ("call", method, args))
+            if not conn.poll(STOP_TIMEOUT_S):
+                raise DeviceConnectionError(
+                    f"{self.name}: emulator {self.model} did not answer")
+            kind, result = conn.recv()
         if kind == "raise":
             raise HilError(f"{self.name}: emulator {self.model}.{method} failed: {result}")
         return result
@@ -141,3 +154,137 @@ class EmulatorProcess:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class _Shared:
+    """One emulator process that several devices use, and who uses it."""
+
+    def __init__(self, model: str, group: str) -> None:
+        self.model, self.group = model, group
+        self.lock = threading.Lock()        # start, join and stop, one at a time
+        self.process: EmulatorProcess | None = None
+        self.members: dict[str, object] = {}   # device name -> its emulator options
+        self.refs = 0                        # shares handed out or being joined
+
+
+_SHARED: dict[tuple[str, str], _Shared] = {}
+_SHARED_LOCK = threading.Lock()
+
+
+def share(model: str, group: str, name: str, options: object = None) -> EmulatorShare:
+    """Device ``name``'s share of the emulator process of ``model`` that devices naming
+    ``group`` use (``emu://MODEL?plc=GROUP``), started by the first of them; the emulator
+    class's ``check_share`` refuses a device that cannot join (ConfigError naming it and the
+    device it conflicts with), its ``join`` hosts it in the running child. Thread-safe. The
+    caller owns the share (``close()`` it)."""
+    cls: Any = emulator_class(model, f"devices.{name}.url")
+    with _SHARED_LOCK:
+        shared = _SHARED.get((model, group))
+        if shared is None:
+            shared = _SHARED[(model, group)] = _Shared(model, group)
+        shared.refs += 1
+    try:
+        with shared.lock:
+            if shared.process is None:
+                process = EmulatorProcess(model, name, options)
+                process.start()
+                shared.process, shared.members = process, {name: options}
+            elif name not in shared.members:
+                cls.check_share(name, options, shared.members)
+                shared.process.call("join", name, options)
+                shared.members[name] = options
+            elif shared.members[name] != options:
+                raise ConfigError(f"devices.{name}", f"the options {name} has on "
+                                  f"{model} {group!r} while it is open there")
+            process = shared.process
+    except BaseException:
+        _release(shared)
+        raise
+    return EmulatorShare(shared, name, options, process)
+
+
+def _release(shared: _Shared) -> None:
+    """Drop one reference to ``shared``; the last one stops its process."""
+    with _SHARED_LOCK:
+        shared.refs -= 1
+    with shared.lock:
+        with _SHARED_LOCK:
+            if shared.refs > 0:
+                return
+        process, shared.process, shared.members = shared.process, None, {}
+        if process is not None:
+            process.close()
+        with _SHARED_LOCK:
+            if shared.refs == 0 and _SHARED.get((shared.model, shared.group)) is shared:
+                del _SHARED[(shared.model, shared.group)]
+
+
+def shared_emulators() -> dict[tuple[str, str], list[str]]:
+    """(model, group) -> the devices on each running shared emulator (for tests and checks)."""
+    with _SHARED_LOCK:
+        entries = list(_SHARED.values())
+    out = {}
+    for shared in entries:
+        with shared.lock:
+            if shared.process is not None:
+                out[(shared.model, shared.group)] = list(shared.members)
+    return out
+
+
+class EmulatorShare(EmulatorProcess):
+    """One device's share of an emulator process that several devices use (:func:`share`):
+    an :class:`EmulatorProcess` for the bench (its ``pid`` is the shared process's), whose
+    ``call`` reaches the emulator as this device (``member(name, method, ...)``: a drive's
+    faults hit this device's drive), whose ``kill`` kills the shared process (every device on
+    it loses it) and whose ``close`` drops this device's reference (the last one stops the
+    process)."""
+
+    def __init__(self, shared: _Shared, name: str, options: object,
+                 process: EmulatorProcess) -> None:
+        super().__init__(shared.model, name, options)
+        self.group = shared.group
+        self.url = process.url
+        self._shared: _Shared | None = shared
+        self._shared_process: EmulatorProcess | None = process
+
+    @property
+    def pid(self) -> int | None:
+        process = self._shared_process
+        return process.pid if process is not None else None
+
+    def start(self) -> str:
+        """The URL of the shared emulator (started, or joined, by :func:`share`)."""
+        if self.url is None:
+            raise DeviceConnectionError(f"{self.name}: its share of emulator {self.model} "
+                                        f"{self.group!r} is closed")
+        return self.url
+
+    def call(self, method: str, *args: Any, **kwargs: Any) -> Any:
+        process = self._shared_process
+        if process is None:
+            raise DeviceConnectionError(f"{self.name}: emulator {self.model} is not running")
+        try:
+            return process.call("member", self.name, method, *args, **kwargs)
+        except DeviceConnectionError as err:   # the process has its first device's name
+            raise DeviceConnectionError(self._renamed(err, process, method)) from err
+        except HilError as err:
+            raise HilError(self._renamed(err, process, method)) from err
+
+    def _renamed(self, err: HilError, process: EmulatorProcess, method: str) -> str:
+        """The child's message as this device's (the process bears its first device's name)."""
+        text = str(err).replace(f"{self.model}.member failed", f"{self.model}.{method} failed",
+                                1)
+        return text.replace(f"{process.name}:", f"{self.name}:", 1)
+
+    def kill(self) -> None:
+        """Kill the shared process: every device on it loses its emulator."""
+        process = self._shared_process
+        if process is not None:
+            process.kill()
+
+    def close(self) -> None:
+        """Drop this device's reference; the last one stops the process. Idempotent."""
+        shared, self._shared, self._shared_process = self._shared, None, None
+        self.url = None
+        if shared is not None:
+            _release(shared)

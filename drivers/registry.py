@@ -4,7 +4,10 @@ The URL is the switch (pyserial's ``serial_for_url``): ``s7://HOST[:PORT]?rack=0
 PLC over S7; a serial path or pyserial URL (``/dev/ttyUSB0?baud=115200&id=1``, ``loop://``,
 ``socket://``, ``rfc2217://``, ``spy://``) is a servo on a Feetech bus; any other
 ``SCHEME://...`` is the backend registered under SCHEME; ``emu://MODEL`` starts the emulator of
-MODEL in its own process and returns the *production* driver pointed at it.
+MODEL in its own process and returns the *production* driver pointed at it;
+``emu://MODEL?plc=NAME`` (an emulator that declares ``SHARED_BY = "plc"``, the soft-PLC's) shares
+one emulator process among every device that names the same NAME (two V90s behind one
+S7-1200: :func:`shared_group`, :func:`drivers.emulation.share`, :func:`check_shared`).
 
 Backends and emulators are entry points (python-can's ``can.interface``), read with
 :mod:`importlib.metadata` by :mod:`drivers.plugins` (whose lookups this module re-exports),
@@ -22,13 +25,16 @@ imported, so ``hil`` imports without optional backends and a missing package is 
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import reduce
 from typing import Any
+from urllib.parse import parse_qsl
 
 from drivers.base import Device
-from drivers.emulation import EmulatorProcess
+from drivers.emulation import EmulatorProcess, share
+from drivers.errors import ConfigError
 from drivers.plugins import DEVICES_GROUP as DEVICES_GROUP
 from drivers.plugins import EMULATORS_GROUP as EMULATORS_GROUP
 from drivers.plugins import backend_class as backend_class
@@ -60,6 +66,52 @@ def emulator_model(url: str) -> str | None:
     if not url.lower().startswith("emu://"):
         return None
     return url.split("://", 1)[1].split("?", 1)[0].strip("/").lower()
+
+
+_GROUP_NAME = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+
+
+def shared_group(url: str, name: str) -> str | None:
+    """The shared emulator an ``emu://MODEL?KEY=GROUP`` URL names (KEY: the emulator class's
+    ``SHARED_BY``, ``plc`` for ``emu://v90``), else None; no I/O. ConfigError naming
+    ``devices.NAME.url`` for any other option (a typo would silently give each device its own
+    emulator) or for an emulator that cannot be shared."""
+    model = emulator_model(url)
+    if model is None or "?" not in url:
+        return None
+    key = f"devices.{name}.url"
+    shared_by = getattr(emulator_class(model, key), "SHARED_BY", None)
+    form = (f"emu://{model}?{shared_by}=NAME (NAME: letters, digits, _ . -; devices naming the "
+            f"same {shared_by} share one emulator)" if shared_by else
+            f"emu://{model} without options (its emulator is not shared between devices)")
+    query = url.split("?", 1)[1]
+    options = parse_qsl(query, keep_blank_values=True)
+    if not query:
+        return None
+    if (shared_by is None or len(options) != 1 or options[0][0] != shared_by
+            or not _GROUP_NAME.match(options[0][1])):
+        raise ConfigError(key, form, url)
+    return options[0][1]
+
+
+def check_shared(devices: Mapping[str, tuple[str, object]]) -> None:
+    """Check, without I/O, the devices that share an emulator (device name -> (url, its
+    emulator options, as :func:`device_options` gives them)): each joins the ones before it
+    in order through its emulator class's ``check_share``, as :func:`open_device` will; a
+    ConfigError names the device and the one it conflicts with (PLC options that differ,
+    tag maps that overlap). For ``hil check``; ``hil run`` meets the same errors while the
+    devices are built."""
+    groups: dict[tuple[str, str], dict[str, object]] = {}
+    for name, (url, emulator) in devices.items():
+        group = shared_group(url, name)
+        model = emulator_model(url)
+        if group is None or model is None:
+            continue
+        members = groups.setdefault((model, group), {})
+        if members:
+            cls: Any = emulator_class(model, f"devices.{name}.url")
+            cls.check_share(name, emulator, members)
+        members[name] = emulator
 
 
 def driver_class(url: str, name: str, emulator: object = None) -> type[Device]:
@@ -97,6 +149,7 @@ def device_options(name: str, url: str, section: Mapping[str, Any]) -> DeviceOpt
     ``emulator:`` mapping of a real address is ignored."""
     key = f"devices.{name}"
     driver_section = {k: v for k, v in section.items() if k not in ("url", "emulator")}
+    shared_group(url, name)
     model = emulator_model(url)
     if model is None:
         scheme = scheme_of(url)
@@ -133,14 +186,19 @@ def open_device(url: str, name: str, options: object = None, emulator: object = 
     gives them, or the plain ``devices.NAME`` mapping, which it builds the same way.
 
     For ``emu://MODEL`` the emulator is started in a child process first; the returned driver
-    owns it, so closing the driver stops the emulator.
+    owns it, so closing the driver stops the emulator. For ``emu://MODEL?plc=NAME`` the
+    driver owns its share of the emulator process every device naming NAME uses (the first
+    starts it, the others join it; closing the last driver stops it): safe to call from
+    several threads at once.
     """
     if options is None or isinstance(options, Mapping):
         checked = device_options(name, url, dict(options or {}))
         options, emulator = checked.options, checked.emulator
     model = emulator_model(url)
     if model is not None:
-        process = EmulatorProcess(model, name, emulator)
+        group = shared_group(url, name)
+        process = (EmulatorProcess(model, name, emulator) if group is None
+                   else share(model, group, name, emulator))
         real_url = process.start()
         try:
             emulated = open_device(real_url, name, options)
