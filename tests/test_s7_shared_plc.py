@@ -299,7 +299,10 @@ def test_two_s7_drivers_with_one_url_and_their_own_tags_share_one_plc_as_on_the_
 
 def test_hil_emulate_serves_devices_naming_one_plc_with_one_soft_plc(tmp_path: Path) -> None:
     config = tmp_path / "twin.yaml"
-    config.write_text(yaml.safe_dump({"devices": {"port": PORT, "starboard": STARBOARD}}))
+    config.write_text(yaml.safe_dump({
+        "actuators": [{"name": "port", "kind": "propeller"},
+                      {"name": "starboard", "kind": "propeller"}],
+        "devices": {"port": PORT, "starboard": STARBOARD}}))
     proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "emulate", str(config)],
                             text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:

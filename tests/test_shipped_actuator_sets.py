@@ -30,10 +30,18 @@ SETS: dict[str, dict[str, Any]] = {
         "columns": [("propeller_speed_sp_rad_s", "rad/s"), ("propeller_speed_rad_s", "rad/s"),
                     ("rudder_angle_sp_rad", "rad"), ("rudder_angle_rad", "rad"),
                     ("bow_speed_sp_rad_s", "rad/s"), ("bow_speed_rad_s", "rad/s")],
-        "devices": {"propeller", "rudder", "bow"}, "sway": True, "killed": "bow"},
+        "devices": {"propeller", "rudder", "bow"}, "sway": True,
+        "killed": ("bow", "kill_emulator")},
+    # both drives behind one soft-PLC: killing its process would take both; the killed device
+    # is one drive that faults (F7900, motor blocked) while the other runs on
+    "v90x2_s7.yaml": {
+        "columns": [("port_speed_sp_rad_s", "rad/s"), ("port_speed_rad_s", "rad/s"),
+                    ("starboard_speed_sp_rad_s", "rad/s"), ("starboard_speed_rad_s", "rad/s")],
+        "devices": {"port", "starboard"}, "sway": False,
+        "killed": ("port", "drive_fault:code=7900")},
 }
 """Each shipped config: its actuators' columns in row order, its devices, whether it records a
-sway force, the device whose emulator the kill test kills."""
+sway force, the device the kill test takes out and how."""
 
 
 def _env() -> dict[str, str]:
@@ -98,9 +106,10 @@ def test_ctrl_c_leaves_every_actuator_of_a_shipped_set_safe(config: str, tmp_pat
 @pytest.mark.parametrize("config", sorted(SETS))
 def test_a_killed_device_stops_a_shipped_set_with_the_others_safe(
         config: str, tmp_path: Path) -> None:
-    killed = SETS[config]["killed"]
-    done = subprocess.run(_command(config, tmp_path, "--duration", "3",
-                                   "--fault", f"{killed}:kill_emulator@t=0.5"),
+    killed, how = SETS[config]["killed"]
+    kind, _, params = how.partition(":")
+    spec = f"{killed}:{kind}@t=0.5" + (f":{params}" if params else "")
+    done = subprocess.run(_command(config, tmp_path, "--duration", "3", "--fault", spec),
                           capture_output=True, text=True, timeout=80, cwd=ROOT)
     assert done.returncode == 3, done.stderr
     assert killed in done.stderr.splitlines()[-1], done.stderr
