@@ -144,6 +144,10 @@ def test_a_plant_that_stops_publishing_is_a_stale_state_stop(
     done = next(e for e in events(out) if e["kind"] == "process_done"
                 and e.get("process") == "controller")
     assert "stopped publishing" in done["reason"]
+    # the frozen plant cannot exit: it is killed at once, not after the 5 s reap wait
+    [killed] = [e for e in events(out) if e["kind"] == "process_killed"]
+    assert killed["process"] == "plant" and killed["reason"].startswith("stopped (SIGSTOP)")
+    assert killed["monotonic_s"] - done["monotonic_s"] < 3.0
 
 
 @pytest.mark.timeout(120)

@@ -121,6 +121,17 @@ Snapshot = Callable[[Mapping[str, Any]], Any]
 """``on_snapshot(snapshot)``: the dashboard's update, a few times a second."""
 
 
+def _stopped(pid: int | None) -> bool:
+    """Whether process ``pid`` is stopped (state ``T``: SIGSTOP, a debugger), from /proc."""
+    if pid is None:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] in ("T", "t")
+    except (OSError, IndexError):
+        return False
+
+
 class Supervisor:
     """Runs one bench (see the module docstring). ``run()`` returns the :class:`Outcome`."""
 
@@ -617,9 +628,12 @@ class Supervisor:
             self.outcome.missed_cycles = int(words.u[words.slot("missed_cycles")])
             self.outcome.plant_overruns = int(words.u[words.slot("plant_overruns")])
         for name, process in procs.items():
-            process.join(REAP_TIMEOUT_S)
+            if not _stopped(process.pid):   # a stopped process cannot exit: no wait for it
+                process.join(REAP_TIMEOUT_S)
             if process.is_alive():
-                self.event("process_killed", process=name, pid=process.pid)
+                self.event("process_killed", process=name, pid=process.pid,
+                           **({"reason": "stopped (SIGSTOP): it could not exit"}
+                              if _stopped(process.pid) else {}))
                 process.kill()
                 process.join(REAP_TIMEOUT_S)
             self._drain(conns)
