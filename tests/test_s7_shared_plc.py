@@ -7,10 +7,10 @@ another's, or whose PLC options differ, is refused naming both."""
 
 from __future__ import annotations
 
-import copy
 import os
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import time
@@ -25,7 +25,7 @@ import yaml
 from drivers.base import Device
 from drivers.emulation import EmulatorProcess, EmulatorShare, shared_emulators
 from drivers.models import profidrive as pd
-from drivers.models.plc_tags import _DEFAULT
+from drivers.models.plc_tags import default_tags
 from drivers.registry import check_shared, device_options, open_device
 from drivers.s7.driver import S7Drive
 from drivers.s7.emulator import V90Emulator
@@ -37,13 +37,8 @@ URL = "emu://v90?plc=stern"
 
 
 def tags(command_db: int, status_db: int) -> dict[str, Any]:
-    """The bench's tag map (docs/s7_v90.md) moved to DB ``command_db`` / ``status_db``."""
-    out = copy.deepcopy(_DEFAULT)
-    for spec in out["command"].values():
-        spec["db"] = command_db
-    for spec in out["status"].values():
-        spec["db"] = status_db
-    return out
+    """The bench's tag map (docs/s7_v90.md) in DB ``command_db`` / ``status_db``."""
+    return default_tags(command_db, status_db)
 
 
 def section(command_db: int, status_db: int, **emulator: Any) -> dict[str, Any]:
@@ -138,7 +133,8 @@ def test_two_drives_on_one_soft_plc_run_at_their_own_speeds(build: Any) -> None:
     assert isinstance(port, S7Drive) and isinstance(starboard, S7Drive)
     assert handle(port).pid == handle(starboard).pid is not None   # one process
     assert port.url == starboard.url                              # one S7 server
-    assert shared_emulators() == {("v90", "stern"): ["port", "starboard"]}
+    assert {k: sorted(v) for k, v in shared_emulators().items()} == {
+        ("v90", "stern"): ["port", "starboard"]}   # in the order they joined (chance)
     for device in devices.values():
         device.open()
     port.enable(timeout=3.0)
@@ -157,10 +153,10 @@ def test_two_drives_on_one_soft_plc_run_at_their_own_speeds(build: Any) -> None:
     # each drive's own model, seen through each device's share of the one emulator
     assert handle(port).call("shaft_speed_rad_s") == pytest.approx(60.0, abs=1.0)
     assert handle(starboard).call("shaft_speed_rad_s") == pytest.approx(-120.0, abs=1.0)
-    assert handle(port).call("drives") == ["port", "starboard"]
-    # each driver wrote its own command DB only
-    assert {w["db"] for w in handle(port).call("writes")["last"]} == {10}
-    assert {w["db"] for w in handle(starboard).call("writes")["last"]} == {12}
+    assert sorted(handle(port).call("drives")) == ["port", "starboard"]
+    # each driver wrote its setpoint into its own command DB (REAL at DBD4)
+    for db, speed in ((10, 60.0), (12, -120.0)):
+        assert struct.unpack_from(">f", handle(port).call("db_bytes", db), 4)[0] == speed
 
 
 def test_a_heartbeat_stop_of_one_drive_stops_only_that_drive(build: Any) -> None:
@@ -200,7 +196,7 @@ def test_closing_one_driver_leaves_the_other_running_and_the_last_stops_the_proc
         time.sleep(0.005)   # pacing the ticks
     assert worst < 1.0
     assert share.call("state") == "operation_enabled"
-    assert shared_emulators() == {("v90", "stern"): ["port", "starboard"]}  # port's DBs stay
+    assert sorted(shared_emulators()[("v90", "stern")]) == ["port", "starboard"]  # DBs stay
     starboard.close()
     assert share.pid is None and not pid_alive(pid)    # reaped: no process left
     assert shared_emulators() == {}

@@ -239,6 +239,15 @@ class TagMap:
         return sizes
 
 
+def default_tags(command_db: int = 10, status_db: int = 11) -> dict[str, dict[str, Any]]:
+    """The bench's map in its YAML form (``devices.NAME.tags``) with the command block in DB
+    ``command_db`` and the status block in DB ``status_db``: the second drive behind one PLC
+    is ``default_tags(12, 13)`` (``docs/s7_v90.md``)."""
+    return {direction: {name: {**spec, "db": command_db if direction == "command"
+                               else status_db} for name, spec in block.items()}
+            for direction, block in _DEFAULT.items()}
+
+
 def default_tag_map() -> TagMap:
     """The bench's map (``docs/s7_v90.md``): command block DB10.DBB0-7, status DB11.DBB0-19."""
     return TagMap.from_options(None, "tags")
