@@ -14,7 +14,7 @@ import struct
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -28,7 +28,7 @@ from drivers.models import profidrive as pd
 from drivers.models.plc_tags import default_tags
 from drivers.registry import check_shared, device_options, open_device
 from drivers.s7.driver import S7Drive
-from drivers.s7.emulator import V90Emulator
+from drivers.s7.emulator import V90Emulator, V90EmulatorOptions
 from hil.errors import ConfigError
 
 pytestmark = [pytest.mark.transport, pytest.mark.timeout(90)]
@@ -119,7 +119,7 @@ def enabled(build: Callable[..., dict[str, Device]]) -> dict[str, Device]:
     return devices
 
 
-def run(devices: dict[str, Device], speeds: dict[str, float]) -> Callable[[], None]:
+def run(devices: Mapping[str, Device], speeds: dict[str, float]) -> Callable[[], None]:
     """One tick of each named drive at its speed."""
     def tick() -> None:
         for name, speed in speeds.items():
@@ -257,7 +257,8 @@ def _sequential(build: Any, first: dict[str, Any], second: dict[str, Any]) -> No
 def test_a_shared_plc_device_is_checked_without_io_and_a_wrong_url_option_refused() -> None:
     checked = device_options("starboard", URL, STARBOARD)
     assert checked.backend == "s7" and checked.driver_url.startswith("s7://127.0.0.1:")
-    assert checked.emulator.tags.command["pc_heartbeat"].db == 12  # type: ignore[attr-defined]
+    assert isinstance(checked.emulator, V90EmulatorOptions)
+    assert checked.emulator.tags.command["pc_heartbeat"].db == 12
     with pytest.raises(ConfigError, match=r"'devices.p.url' must be emu://v90\?plc=NAME"):
         device_options("p", "emu://v90?pcl=stern", {})
     with pytest.raises(ConfigError, match=r"'devices.p.url' must be emu://v90\?plc=NAME"):
@@ -322,3 +323,25 @@ def test_hil_emulate_serves_devices_naming_one_plc_with_one_soft_plc(tmp_path: P
             proc.kill()
             proc.communicate()
     assert proc.returncode == 0, stderr
+
+
+def test_four_drives_built_and_closed_at_once_share_one_process_and_leave_none() -> None:
+    """The sharing is thread-safe: four devices built together get one process; closed
+    together from four threads, the last close stops it (the leak check sees no child)."""
+    sections = {f"d{i}": section(10 + 2 * i, 11 + 2 * i) for i in range(4)}
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        devices = list(pool.map(lambda item: open_device(URL, item[0], item[1]),
+                                sections.items()))
+    try:
+        pids = {handle(device).pid for device in devices}
+        assert len(pids) == 1
+        pid = pids.pop()
+        assert pid is not None
+        assert sorted(shared_emulators()[("v90", "stern")]) == list(sections)
+        with ThreadPoolExecutor(max_workers=4) as pool:
+            list(pool.map(lambda device: device.open(), devices))
+    finally:
+        with ThreadPoolExecutor(max_workers=4) as pool:
+            list(pool.map(lambda device: device.close(), devices))
+    assert shared_emulators() == {}
+    assert not pid_alive(pid)
