@@ -4,6 +4,7 @@ sentence naming the actuator's key (hil/config/actuators.py)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -11,7 +12,8 @@ import pytest
 from drivers.models.v90 import RATED_SPEED_RAD_S
 from hil.bench.layout import actuator_set, feedback_layout, roles, row_layout
 from hil.config.actuators import to_data
-from hil.config.loader import resolve
+from hil.config.checks import validate
+from hil.config.loader import load_config, resolve
 from hil.errors import ConfigError
 from plant.actuator_kinds import Rudder, Thruster, TunnelThruster
 from plant.actuators import BENCH_RUDDER
@@ -122,3 +124,13 @@ def test_the_paper_s_mapping_is_the_default_set_and_its_data_round_trips() -> No
     again = resolve({**_twin(), "actuators": to_data(declared.actuators)})
     assert again.actuators == declared.actuators
     assert all(math.isfinite(a.setpoint_max) for a in actuator_set(again))
+
+
+def test_hil_check_refuses_two_drives_whose_db_bytes_overlap_on_one_plc() -> None:
+    twin = Path(__file__).resolve().parents[1] / "bench_configs" / "v90x2_s7.yaml"
+    validate(load_config(twin))
+    moved = [f"devices.starboard.tags.command.{tag}.db=10"
+             for tag in ("pc_heartbeat", "control_word", "speed_rad_s")]
+    with pytest.raises(ConfigError, match=r"'devices.starboard.tags' must be clear of "
+                                          r"devices.port.tags on the same PLC"):
+        validate(load_config(twin, moved))

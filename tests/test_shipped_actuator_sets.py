@@ -31,6 +31,7 @@ SETS: dict[str, dict[str, Any]] = {
                     ("rudder_angle_sp_rad", "rad"), ("rudder_angle_rad", "rad"),
                     ("bow_speed_sp_rad_s", "rad/s"), ("bow_speed_rad_s", "rad/s")],
         "devices": {"propeller", "rudder", "bow"}, "sway": True,
+        "emulators": {"emulator:propeller", "emulator:rudder", "emulator:bow"},
         "killed": ("bow", "kill_emulator")},
     # both drives behind one soft-PLC: killing its process would take both; the killed device
     # is one drive that faults (F7900, motor blocked) while the other runs on
@@ -38,6 +39,7 @@ SETS: dict[str, dict[str, Any]] = {
         "columns": [("port_speed_sp_rad_s", "rad/s"), ("port_speed_rad_s", "rad/s"),
                     ("starboard_speed_sp_rad_s", "rad/s"), ("starboard_speed_rad_s", "rad/s")],
         "devices": {"port", "starboard"}, "sway": False,
+        "emulators": {"emulator:port+starboard"},   # one soft-PLC, its CPU counted once
         "killed": ("port", "drive_fault:code=7900")},
 }
 """Each shipped config: its actuators' columns in row order, its devices, whether it records a
@@ -81,6 +83,7 @@ def test_a_shipped_set_runs_10_s_converges_and_records_its_actuators(
     metrics = read_json(tmp_path / "metrics.json")
     assert set(metrics["actuators"]) == {c.split("_")[0] for c, _ in expected["columns"]}
     assert set(metrics["devices"]) == expected["devices"]
+    assert {k for k in metrics["cpu_s"] if k.startswith("emulator:")} == expected["emulators"]
     assert _safe_devices(tmp_path) == dict.fromkeys(expected["devices"], True)
 
 

@@ -288,6 +288,14 @@ class ControlLoop:
             self.beat()
             time.sleep(min(KEEPALIVE_S, max(0.0, t0 - KEEPALIVE_S - time.monotonic())))
 
+    def emulators(self) -> dict[int, list[str]]:
+        """Each emulator process (pid) with the devices it serves: several for a shared one
+        (two drives behind one soft-PLC), whose CPU and priority count once."""
+        by_pid: dict[int, list[str]] = {}
+        for name, pid in self.emulator_pids().items():
+            by_pid.setdefault(pid, []).append(name)
+        return by_pid
+
     def emulator_pids(self) -> dict[str, int]:
         """Process ids of the emulators the devices own."""
         pids = {}
@@ -309,8 +317,9 @@ class ControlLoop:
             fifo_priority=rt.controller_fifo_priority, cpu=cpu_index(rt.controller_cpu),
             lock_memory=rt.lock_memory, timer_slack=True), who="controller")
         if rt.emulator_fifo_priority:
-            for name, pid in self.emulator_pids().items():
-                notices += fifo_for_process(pid, rt.emulator_fifo_priority, f"emulator {name}")
+            for pid, names in self.emulators().items():
+                notices += fifo_for_process(pid, rt.emulator_fifo_priority,
+                                            f"emulator {', '.join(names)}")
         u[i_state] = ProcState.READY
         outbox.send(Ready(notices, os.getpid(), self.emulator_pids()))
         while not u[words.slot("go")]:
@@ -329,8 +338,8 @@ class ControlLoop:
             self.stop(FAULTED, f"the control tick failed: {err!r}", EXIT_ERROR)
             outbox.event("traceback", text=traceback.format_exc())
         u[i_state] = ProcState.STOPPING
-        emulator_cpu = {f"emulator:{n}": _process_cpu_s(p)
-                        for n, p in self.emulator_pids().items()}
+        emulator_cpu = {f"emulator:{'+'.join(names)}": _process_cpu_s(p)
+                        for p, names in self.emulators().items()}
         outcome = make_safe(self.devices, self.failed, settings.safe_timeout_s,
                             lambda kind, **f: outbox.event(kind, **f), settings.reply_timeout_s,
                             self.signal_of)

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from controller.metrics import mse_window
-from drivers.registry import driver_class, emulator_class, emulator_model
+from drivers.registry import check_shared, driver_class, emulator_class, emulator_model
 from drivers.wire import SerialLineUser, check_lines
 from hil.config.bench import check_settings
 from hil.config.faults import FaultSpec, load_faults
@@ -61,6 +61,7 @@ def _validate(config: Config, cli_faults: Sequence[str]) -> list[FaultSpec]:
                           "cuts a run short on purpose)", window.window_start_s)
     if config.devices:
         check_settings(config.bench, list(config.devices))
+        check_shared({n: (d.url, d.emulator) for n, d in config.devices.items()})
         serial_lines(config)
     if not (config.faults or cli_faults):
         return []
