@@ -18,12 +18,14 @@ import importlib
 import importlib.metadata as metadata
 import inspect
 import math
+import numbers
 import os
 import re
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, cast
 
+from controller.base import APPLIED_UNITS, DEMANDED_UNITS, GUIDANCE_UNITS, ControlOutput
 from controller.contract import Controller, ControllerSetup, Diagnostic
 from controller.spec import ControllerSpec
 from drivers import registry
@@ -180,20 +182,57 @@ def build_controller(spec: ControllerSpec, params: VehicleParams, path: Path,
                               f"{type(err).__name__}: {err}") from err
 
 
-def step_fault(name: str, tick: int, t: float, err: BaseException | None = None,
-               out: Any = None) -> str:
-    """The sentence for a controller that raised ``err`` in ``step``, or returned ``out`` with
-    a non-finite applied input, at ``tick`` (time ``t`` [s])."""
-    where = f"at tick {tick} (t = {t:.3f} s)"
-    if err is not None:
-        return f"controller {name} raised {type(err).__name__} {where}: {err}"
-    try:
-        values = {"tau_u": float(out.tau_u), "tau_r": float(out.tau_r)}
-    except (AttributeError, TypeError, ValueError):
-        return (f"controller {name} returned {type(out).__name__} {where}, not an output with "
-                f"float tau_u and tau_r")
-    bad = ", ".join(f"{k} = {v}" for k, v in values.items() if not math.isfinite(v))
-    return f"controller {name} returned a non-finite input {where}: {bad}"
+def step_fault(name: str, tick: int, t: float, err: BaseException) -> str:
+    """The sentence for a controller that raised ``err`` in ``step`` (or ``reset``) at
+    ``tick`` (time ``t`` [s])."""
+    return f"controller {name} raised {type(err).__name__} {_at(tick, t)}: {err}"
+
+
+def _at(tick: int, t: float) -> str:
+    return f"at tick {tick} (t = {t:.3f} s)"
+
+
+def _group(field: str) -> str:
+    """What a recorded output field is, in the words of a fault's sentence."""
+    if field in DEMANDED_UNITS or field in APPLIED_UNITS:
+        return "input"
+    return "guidance output" if field in GUIDANCE_UNITS else "diagnostic"
+
+
+def output_fault(name: str, tick: int, t: float, out: object,
+                 fields: Sequence[str]) -> str | None:
+    """The sentence for what ``step`` returned at ``tick`` (time ``t`` [s]) when it is not a
+    :class:`~controller.base.ControlOutput`, lacks one of ``fields`` (the standard outputs and
+    the declared diagnostics, in the row's order) or holds one that is not a finite number
+    (each such field named with its value); None when every field is a finite number.
+
+    The simulation and the bench call it only when their per-tick screen of the output (one
+    C-level sum of its fields, non-finite when any field is) fails, so a sum that overflowed
+    on finite values is told apart here."""
+    if not isinstance(out, ControlOutput):
+        what = "None" if out is None else f"a {type(out).__qualname__}"
+        return f"controller {name} returned {what}, not a ControlOutput, {_at(tick, t)}"
+    bad: list[tuple[str, object]] = []
+    for field in fields:
+        try:
+            value = getattr(out, field)
+        except Exception as err:  # noqa: BLE001 - a missing field (or a property that raises)
+            return step_fault(name, tick, t, err)
+        try:
+            finite = math.isfinite(value)
+        except TypeError:   # not a real number: None, a string, a complex
+            finite = False
+        if not finite:
+            bad.append((field, value))
+    if not bad:
+        return None
+    groups = {_group(field) for field, _ in bad}
+    real = all(isinstance(value, numbers.Real) for _, value in bad)
+    adjective = "non-finite" if real else "non-numeric"
+    what = f"a {adjective} {groups.pop()}" if len(groups) == 1 else f"{adjective} outputs"
+    values = ", ".join(f"{field} = {value}" if real else f"{field} = {value!r}"
+                       for field, value in bad)
+    return f"controller {name} returned {what} {_at(tick, t)}: {values}"
 
 
 SPEC_KEYS = tuple(f.name for f in dataclasses.fields(ControllerSpec) if f.name != "sections")

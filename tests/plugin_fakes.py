@@ -102,3 +102,58 @@ class ResetWithoutTarget(ProposedController):
 
     def reset(self, t0: float, state: State) -> None:  # type: ignore[override]
         raise AssertionError("never called: the contract check refuses the class first")
+
+
+class _SetAtTick100(_Counting):
+    """Sets its output's ``field`` to ``value`` at tick 100, the rest of the output as ever."""
+
+    field = ""
+    value = 0.0
+
+    def step(self, t: float, state: State) -> GuidanceOutput:
+        out = super().step(t, state)
+        if self.ticks == FAULT_TICK + 1:
+            setattr(out, self.field, self.value)
+        return out
+
+
+class NaNDemandAtTick100(_SetAtTick100):
+    """Demands a NaN yaw moment at tick 100 while its applied one stays finite."""
+
+    name = "nan_demand_at_100"
+    field, value = "tau_r_cmd", float("nan")
+
+
+class NaNGuidanceAtTick100(_SetAtTick100):
+    """Reports a NaN cross-track error at tick 100, its inputs finite."""
+
+    name = "nan_guidance_at_100"
+    field, value = "y_e", float("nan")
+
+
+class InfiniteDiagnosticAtTick100(_SetAtTick100):
+    """Reports an infinite declared diagnostic (an ESO estimate) at tick 100."""
+
+    name = "inf_diagnostic_at_100"
+    field, value = "d_r_hat", float("inf")
+
+
+class ReturnsNoneAtTick100(_Counting):
+    """Returns None instead of its output at tick 100."""
+
+    name = "returns_none_at_100"
+
+    def step(self, t: float, state: State) -> GuidanceOutput:
+        out = super().step(t, state)
+        return None if self.ticks == FAULT_TICK + 1 else out  # type: ignore[return-value]
+
+
+class HugeDiagnostics(ProposedController):
+    """Finite diagnostics whose sum overflows (two ESO estimates of 1.5e308): not a fault."""
+
+    name = "huge_diagnostics"
+
+    def step(self, t: float, state: State) -> GuidanceOutput:
+        out = super().step(t, state)
+        out.d_u_hat = out.d_v_hat = 1.5e308  # type: ignore[attr-defined]
+        return out

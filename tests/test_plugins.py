@@ -216,6 +216,14 @@ def test_a_wrong_name_or_a_class_that_breaks_the_contract_is_one_sentence_exit_2
                                         "(t = 0.100 s): tau_r = nan"),
     ("plugin_fakes:UndeclaredOutput", "raised AttributeError at tick 0 (t = 0.000 s): "
                                       "'ProposedOutput' object has no attribute 'i_psi'"),
+    ("plugin_fakes:NaNDemandAtTick100", "returned a non-finite input at tick 100 "
+                                        "(t = 0.100 s): tau_r_cmd = nan"),
+    ("plugin_fakes:NaNGuidanceAtTick100", "returned a non-finite guidance output at tick 100 "
+                                          "(t = 0.100 s): y_e = nan"),
+    ("plugin_fakes:InfiniteDiagnosticAtTick100", "returned a non-finite diagnostic at tick 100 "
+                                                 "(t = 0.100 s): d_r_hat = inf"),
+    ("plugin_fakes:ReturnsNoneAtTick100", "returned None, not a ControlOutput, at tick 100 "
+                                          "(t = 0.100 s)"),
 ])
 def test_a_controller_failing_in_a_simulation_ends_it_faulted_with_one_sentence(
         name: str, words: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -231,6 +239,17 @@ def test_a_controller_failing_in_a_simulation_ends_it_faulted_with_one_sentence(
     assert metrics["ticks"] == at == len(read_ticks(ticks_path(out))["tick"])
     [fault] = [e for e in read_events(out / "events.jsonl") if e["kind"] == "controller_fault"]
     assert fault["tick"] == at and fault["message"] == sentence
+
+
+@pytest.mark.timeout(60)
+def test_finite_outputs_whose_sum_overflows_are_no_fault(tmp_path: Path) -> None:
+    """The per-tick screen sums the output's fields; a sum that overflows on finite values
+    sends the tick to the field-by-field check, which lets it pass."""
+    config = hil.load(PAPER, overrides={"duration_s": 0.2,
+                                        "controller.name": "plugin_fakes:HugeDiagnostics"})
+    run = hil.simulate(config)
+    assert (run.status, run.ticks.rows) == ("completed", 200), run.metrics.get("reason")
+    assert np.all(run.ticks["d_u_hat"] == 1.5e308)
 
 
 def test_a_controller_failing_while_it_is_built_is_one_sentence_exit_4(
@@ -253,20 +272,32 @@ def test_a_controller_failing_while_it_is_built_is_one_sentence_exit_4(
 
 @pytest.mark.realtime   # a bench run that must reach tick 100 before its fault
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("name", ["plugin_fakes:RaisesAtTick100",
-                                  "plugin_fakes:NonFiniteAtTick100"])
+@pytest.mark.parametrize(("name", "words"), [
+    ("plugin_fakes:RaisesAtTick100", "raised RuntimeError at tick 100 (t = 1.000 s): the gain "
+                                     "schedule ran out"),
+    ("plugin_fakes:NonFiniteAtTick100", "returned a non-finite input at tick 100 (t = 1.000 s): "
+                                        "tau_r = nan"),
+    ("plugin_fakes:NaNDemandAtTick100", "returned a non-finite input at tick 100 "
+                                        "(t = 1.000 s): tau_r_cmd = nan"),
+    ("plugin_fakes:ReturnsNoneAtTick100", "returned None, not a ControlOutput, at tick 100 "
+                                          "(t = 1.000 s)"),
+])
 def test_a_controller_failing_on_the_bench_stops_it_safely(
-        name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        name: str, words: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "bench"
     code, err = run_cli(capsys, "run", str(BENCH), "--set", f"controller.name={name}",
                         "--duration", "3", "--no-live", "--no-figures", "--out", str(out),
                         "--set", "bench.realtime.controller_fifo_priority=0")
     assert code == 4, err
-    assert f"faulted: controller {name}" in err and "at tick 100 (t = 1." in err, err
+    sentence = f"controller {name} {words}"
+    assert f"faulted: {sentence}" in err, err
     assert "propeller safe" in err and "rudder safe" in err, err
     metrics = read_json(out / "metrics.json")
     assert metrics["status"] == "faulted"
-    safe = [e for e in read_events(out / "events.jsonl") if e["kind"] == "safe_state"]
+    events = read_events(out / "events.jsonl")
+    [fault] = [e for e in events if e["kind"] == "controller_fault"]   # as a simulation's
+    assert (fault["tick"], fault["message"]) == (100, sentence)
+    safe = [e for e in events if e["kind"] == "safe_state"]
     assert {e["device"] for e in safe} == {"propeller", "rudder"}
     assert len(read_ticks(ticks_path(out))["tick"]) == 100  # nothing after the failing tick
 
@@ -275,7 +306,7 @@ def test_a_controller_failing_on_the_bench_stops_it_safely(
 @pytest.mark.timeout(120)
 def test_an_output_without_its_declared_fields_stops_the_bench_safely(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """The bench reads the output's recorded fields once, when it writes the row: a missing
+    """The bench screens the output's fields before the allocation sees its inputs: a missing
     one stops the run at that tick, faulted, with both actuators safe and no row for it."""
     out = tmp_path / "bench"
     name = "plugin_fakes:UndeclaredOutput"

@@ -24,11 +24,14 @@ import os
 import time
 import traceback
 from array import array
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING, Any
 
+from controller.base import OUTPUT_FIELDS
+from controller.contract import diagnostic_getter
 from drivers.base import Device
 from drivers.contracts import Drive
 from drivers.emulation import EmulatorProcess
@@ -332,7 +335,9 @@ class ControlLoop:
         u[i_state] = ProcState.RUNNING
         try:
             self.loop()
-        except (DeviceError, ControllerError, SafetyStop) as err:
+        except ControllerError as err:   # built or reset: the run has no tick of it
+            self.controller_fault(str(err))
+        except (DeviceError, SafetyStop) as err:
             self.stop(FAULTED, str(err), err.exit_code)
         except Exception as err:  # noqa: BLE001 - any failure of the tick ends in the safe state
             self.stop(FAULTED, f"the control tick failed: {err!r}", EXIT_ERROR)
@@ -524,10 +529,12 @@ class ControlLoop:
         """Build what the ticks use: the controller and its allocation, the clock, the
         exchange workers, the tick's records and their precomputed places; reset the controller
         on the plant's first state."""
-        from hil.controllers import build_controller, step_fault
+        from controller.base import ControlOutput
+        from hil.controllers import build_controller, output_fault, step_fault
         from plant.paths import build_path
 
-        self.step_fault = step_fault
+        self.step_fault, self.output_fault = step_fault, output_fault
+        self.output_class = ControlOutput
         job, settings = self.job, self.settings
         scenario = job.config.scenario
         self.dt = dt = 1.0 / settings.control_rate_hz
@@ -545,6 +552,17 @@ class ControlLoop:
         if len(self.row.layout) != job.shm.ring_width:
             raise ValueError(f"the ring's rows have {job.shm.ring_width} fields, the tick's "
                              f"{len(self.row.layout)}")
+        outputs = frozenset((*OUTPUT_FIELDS, *(d[0] for d in self.controller.diagnostics)))
+        self.outputs = tuple(n for n in self.row.layout.names if n in outputs)
+        """The fields of the controller's output, in the row's order (the applied tau_u,
+        tau_r of the row are the plant's; the output's are screened all the same)."""
+        get = diagnostic_getter(self.outputs)
+        self.screen: Callable[[Any], float] = lambda out: sum(get(out))
+        """``screen(out)``: the sum of every field of the output (one attrgetter and one
+        C-level sum): NaN or infinite when a field is."""
+        self.checked: object = None
+        """The output object last found to be a ControlOutput (the contract's is one object
+        overwritten in place: checked once)."""
         self.st = array("d", bytes(8 * len(STATE)))
         self.fb = array("d", self.allocation.safe_setpoints)
         """What each actuator's device last reported (its safe setpoint until then, and for
@@ -621,21 +639,38 @@ class ControlLoop:
 
     def control(self, tick: int, t: float, state: State) -> ControlOutput | None:
         """The controller's output for this tick, or None after stopping the run faulted
-        when it raised or returned a non-finite input (one sentence:
-        :func:`hil.controllers.step_fault`). The output's other fields are read once, when the
-        row is written (:meth:`record`)."""
+        (:meth:`controller_fault`) when it raised, returned something other than a
+        ControlOutput, or an output lacking a field the contract names or holding one that is
+        not a finite number: applied or demanded input, guidance, declared diagnostic (one
+        sentence naming it: :func:`hil.controllers.output_fault`). The fields are screened
+        with one C-level sum (:attr:`screen`) before the allocation sees the inputs, so no
+        device receives this tick's setpoints."""
         try:
             out = self.controller.step(t, state)
-            tau_u, tau_r = out.tau_u, out.tau_r
         except Exception as err:  # noqa: BLE001 - the controller's own failure
-            self.stop(FAULTED, self.step_fault(self.controller_name, tick, t, err),
-                      EXIT_CONTROLLER_FAULT)
+            self.controller_fault(self.step_fault(self.controller_name, tick, t, err))
             return None
-        if tau_u - tau_u != 0.0 or tau_r - tau_r != 0.0:  # NaN or infinite
-            self.stop(FAULTED, self.step_fault(self.controller_name, tick, t, out=out),
-                      EXIT_CONTROLLER_FAULT)
-            return None
+        try:
+            if out is not self.checked:
+                if not isinstance(out, self.output_class):
+                    raise TypeError
+                self.checked = out
+            total = self.screen(out)   # NaN or infinite when a field is (or an overflow)
+            sane = total - total == 0.0
+        except Exception:  # noqa: BLE001 - a missing or non-number field: named just below
+            sane = False
+        if not sane:
+            problem = self.output_fault(self.controller_name, tick, t, out, self.outputs)
+            if problem is not None:
+                self.controller_fault(problem)
+                return None
         return out
+
+    def controller_fault(self, sentence: str) -> None:
+        """Stop the run faulted (exit 4) for the controller's failure ``sentence``, written
+        as a ``controller_fault`` event at this tick, as the simulation writes it."""
+        self.stop(FAULTED, sentence, EXIT_CONTROLLER_FAULT)
+        self.outbox.event("controller_fault", message=sentence)
 
     def exchange(self, tick: int, setpoints: tuple[float, ...]) -> list[Attempt | None]:
         """Send each actuator's setpoint to its device when due this tick, the workers' first
@@ -677,8 +712,7 @@ class ControlLoop:
         try:
             row = self.row.write(tick, t, self.st, out, setpoints, self.fb, lateness_s * 1e6)
         except AttributeError as err:  # the controller's output breaks its contract
-            self.stop(FAULTED, self.step_fault(self.controller_name, tick, t, err),
-                      EXIT_CONTROLLER_FAULT)
+            self.controller_fault(self.step_fault(self.controller_name, tick, t, err))
             return False
         if not self.ring.push(row) and self.ring.dropped == 1:
             self.outbox.event("rows_dropped", message="the recorder fell behind; rows dropped")

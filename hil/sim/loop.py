@@ -8,9 +8,12 @@ beside the true one, :data:`hil.tick.MEASURED_ROW`), the disturbance is evaluate
 (t_k, u, v, r), the tick is recorded, and the plant is advanced by one RK4 step of dt with the
 applied inputs and disturbance held. The metrics are of the true state.
 
-A controller that raises in ``step``, returns a non-finite applied input or an output without
-the fields the contract names while the state is sane ends the run ``faulted`` with one
-sentence in ``SimResult.reason``; a state that blew up ends it ``diverged``.
+A controller that raises in ``step``, returns something other than a
+:class:`~controller.base.ControlOutput`, or an output without the fields the contract names or
+with one of them not a finite number (applied or demanded input, guidance, declared
+diagnostic: the first such tick) while the state is sane ends the run ``faulted`` with one
+sentence in ``SimResult.reason`` naming the field (:func:`hil.controllers.output_fault`); a
+state that blew up ends it ``diverged``.
 """
 
 from __future__ import annotations
@@ -26,10 +29,10 @@ import numpy as np
 from controller.base import ControlOutput
 from controller.metrics import MetricValue, compute_metrics
 from hil.config.scenario import Scenario
-from hil.controllers import build_controller, diagnostics_of, step_fault
+from hil.controllers import build_controller, diagnostics_of, output_fault, step_fault
 from hil.data.rebuild import true_errors
 from hil.data.rundir import RunStatus
-from hil.tick import MEASURED_ROW, SIM_ROW, VEHICLE_STATE, Layout, SimRow
+from hil.tick import MEASURED_ROW, SIM_ROW, VEHICLE_STATE, Layout, SimRow, field_runs
 from plant.disturbances import Disturbance3, build_disturbance
 from plant.model import Coefficients, rk4_step
 from plant.params import State
@@ -48,6 +51,14 @@ MEASURED_COLUMNS: tuple[str, ...] = MEASURED
 """The measured state's columns, after :data:`TICK_COLUMNS` when the sensors are modelled."""
 MEASURED_UNITS: dict[str, str] = {name: MEASURED_ROW.units[name] for name in MEASURED}
 """SI unit of each column of :data:`MEASURED_COLUMNS` (that of the true channel)."""
+
+
+def _screen(runs: int) -> Callable[[tuple[tuple[float, ...], ...]], float]:
+    """``screen(taken)``: the sum of every field of a tick's output as :attr:`SimRow.take`
+    gives it (``runs`` tuples), one C-level ``sum`` per run: NaN or infinite when a field is
+    (or when finite fields overflow: :func:`hil.controllers.output_fault` tells). The loop
+    inlines the one- and two-run cases (the standard outputs, then the diagnostics)."""
+    return lambda taken: sum(map(sum, taken))
 
 
 def _blown_up(state: State) -> bool:
@@ -146,24 +157,39 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
     every = max(1, n // 100)
     ticks = 0 if fault else n
     started = time.perf_counter()
+    outputs, checked = rows.outputs, None
+    runs = len(field_runs(rows.layout, outputs))   # 1, or 2 with declared diagnostics
+    screen = _screen(runs)   # for more runs (the loop inlines one and two)
     for k in range(0 if fault else n):
         t = k * dt
         try:
             if sensors is not None:
                 measured = sensors.measure(k, state)
             out = step(t, state if measured is None else measured)
-            tau_u, tau_r = out.tau_u, out.tau_r
-            taken = take(out)  # the output has what the contract says
-            if tau_u - tau_u != 0.0 or tau_r - tau_r != 0.0:  # NaN or infinite
-                ticks = k
-                if not _blown_up(state):
-                    fault = step_fault(spec.name, k, t, out=out)
-                break
         except Exception as err:  # noqa: BLE001 - math domain/overflow of a blown-up state,
             ticks = k             # or the controller's own failure
             if not _blown_up(state):
                 fault = step_fault(spec.name, k, t, err)
             break
+        try:   # the output has what the contract says, every field a finite number
+            if out is not checked:
+                if not isinstance(out, ControlOutput):
+                    raise TypeError
+                checked = out
+            taken = take(out)   # then one C-level sum per run of fields (no call of ours):
+            total = (sum(taken[1], sum(taken[0])) if runs == 2 else sum(taken[0])
+                     if runs == 1 else screen(taken))  # NaN or infinite when a field is
+            sane = total - total == 0.0                  # (or when finite ones overflow)
+        except Exception:  # noqa: BLE001 - a missing or non-number field: named just below
+            sane = False
+        if not sane:
+            problem = output_fault(spec.name, k, t, out, outputs)
+            if problem is not None:
+                ticks = k
+                if not _blown_up(state):
+                    fault = problem
+                break
+        tau_u, tau_r = out.tau_u, out.tau_r
         try:
             d = disturbance(t, state[i_u], state[i_v], state[i_r])
         except (ArithmeticError, ValueError):  # math domain/overflow: the state blew up
