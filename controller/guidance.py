@@ -20,10 +20,10 @@ from plant.paths import Path
 TWO_PI = 2.0 * pi
 
 FILTER_DIAGNOSTICS = (
-    Diagnostic("beta_c", "rad", "command-filtered sideslip (Eq. 10)"),
-    Diagnostic("beta_c_dot", "rad/s", "its rate"),
-    Diagnostic("r_c", "rad/s", "command-filtered virtual yaw rate r_d (Eq. 10)"),
-    Diagnostic("r_c_dot", "rad/s^2", "its rate"),
+    Diagnostic("beta_c", "rad", "command-filter output for beta (Eq. 10)"),
+    Diagnostic("beta_c_dot", "rad/s", "its derivative"),
+    Diagnostic("r_c", "rad/s", "command-filter output for r_d"),
+    Diagnostic("r_c_dot", "rad/s^2", "its derivative"),
 )
 """The command filters' states, recorded by every controller built on :class:`KinematicLaw`."""
 

@@ -14,13 +14,13 @@ from controller.spec import ProposedGains
 from plant.params import State
 
 ESO_DIAGNOSTICS = (
-    Diagnostic("d_u_hat", "m/s^2", "ESO estimate of the surge disturbance"),
-    Diagnostic("d_v_hat", "m/s^2", "ESO estimate of the sway disturbance"),
-    Diagnostic("d_r_hat", "rad/s^2", "ESO estimate of the yaw disturbance"),
+    Diagnostic("d_u_hat", "m/s^2", "ESO estimate of d_u"),
+    Diagnostic("d_v_hat", "m/s^2", "ESO estimate of d_v"),
+    Diagnostic("d_r_hat", "rad/s^2", "ESO estimate of d_r"),
 )
 COMPENSATOR_DIAGNOSTICS = (
-    Diagnostic("chi_u", "m/s", "surge saturation compensator state"),
-    Diagnostic("chi_r", "rad/s", "yaw saturation compensator state"),
+    Diagnostic("chi_u", "m/s", "surge auxiliary saturation compensator state"),
+    Diagnostic("chi_r", "rad/s", "yaw auxiliary saturation compensator state"),
 )
 
 

@@ -26,7 +26,7 @@ import yaml
 
 from controller.spec import SHIPPED
 from hil.config.loader import Config, load_config, to_yaml
-from hil.controllers import controller_class, diagnostics_of, with_controller
+from hil.controllers import controller_class, diagnostic_docs, diagnostics_of, with_controller
 from hil.data.record import RunRecorder, json_ready  # json_ready: what metrics.json holds
 from hil.data.rundir import (
     EVENTS_FILE,
@@ -89,7 +89,8 @@ class Run:
         """Write the run directory ``run_dir`` as ``hil run`` does (config.yaml, ticks.parquet
         with each column's unit, events.jsonl, metrics.json; no figures: ``hil report DIR``
         draws them)."""
-        recorder = RunRecorder(run_dir, tuple(self.ticks), units=self.ticks.units)
+        recorder = RunRecorder(run_dir, tuple(self.ticks), units=self.ticks.units,
+                               docs=_docs(self.config))
         try:
             recorder.write_config(yaml.safe_dump(self.config, sort_keys=False))
             table = np.column_stack([self.ticks[c] for c in self.ticks]) if len(self.ticks) \
@@ -173,6 +174,16 @@ def _units(columns: Iterable[str], config: Mapping[str, Any]) -> dict[str, str]:
         with contextlib.suppress(ConfigError):  # not installed here: no units for its columns
             units.update({d.name: d.unit for d in diagnostics_of(name)})
     return {c: units.get(c, "us" if c.endswith("_latency_us") else "") for c in columns}
+
+
+def _docs(config: Mapping[str, Any]) -> dict[str, str]:
+    """The meaning of the controller's declared diagnostics when its class can be found here
+    (else none: ``ticks.parquet`` then records them without)."""
+    name = (config.get("controller") or {}).get("name")
+    if isinstance(name, str):
+        with contextlib.suppress(ConfigError):
+            return diagnostic_docs(name)
+    return {}
 
 
 def _plain(yaml_text: str) -> dict[str, Any]:

@@ -168,6 +168,12 @@ def diagnostics_of(name: str) -> tuple[Diagnostic, ...]:
     return tuple(Diagnostic(*d) for d in controller_class(name).diagnostics)
 
 
+def diagnostic_docs(name: str) -> dict[str, str]:
+    """The meaning of each declared diagnostic of the controller ``name``, by column (what
+    ``ticks.parquet`` records as the column's ``doc``)."""
+    return {d.name: d.doc for d in diagnostics_of(name)}
+
+
 def build_controller(spec: ControllerSpec, params: VehicleParams, path: Path,
                      limits: InputLimits, dt: float) -> Controller:
     """The controller ``spec.name`` run every ``dt`` [s] on ``path``, believing in the model

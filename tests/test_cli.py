@@ -33,7 +33,7 @@ BASELINE_DIAGNOSTICS = ("beta_c", "beta_c_dot", "r_c", "r_c_dot")
 REQUIRED_METRICS = ("controller", "status", "ticks", "duration_s", "mse_p", "mse_a", "mse_u",
                     "mse_r", "mse_window_s", "tau_u_min", "tau_u_max", "tau_r_max_abs")
 FIGURES = ("fig2_path.png", "fig3_errors.png", "fig4_velocities.png", "fig5_inputs.png",
-           "fig6_estimates.png", "fig7_filters.png")
+           "fig6_estimates.png", "fig7_filters.png", "fig8_diagnostics.png")
 BASELINE_FIGURES = tuple(f for f in FIGURES if f != "fig6_estimates.png")
 """A baseline has no ESOs, so no estimates to draw."""
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -318,8 +318,8 @@ FUNCTION_IMPORTS: dict[str, tuple[str, frozenset[str]]] = {
     "hil/__init__.py": ("PEP 562: `import hil` (and `import hil.errors` in a bench process) "
                         "stays light, the API is imported on its first use",
                         frozenset({"hil.api"})),
-    "hil/cli/run.py": (_COMMAND, frozenset({"hil.bench.runner", "hil.data.report",
-                                            "hil.sim.run"})),
+    "hil/cli/run.py": (_COMMAND, frozenset({"hil.bench.runner", "hil.controllers",
+                                            "hil.data.report", "hil.sim.run"})),
     "hil/cli/compare.py": (_COMMAND, frozenset({"hil.sim.compare"})),
     "hil/cli/check.py": (_COMMAND, frozenset({"hil.bench.actuation", "controller.allocators"})),
     "hil/cli/report.py": (_COMMAND, frozenset({"hil.bench.rebuild", "hil.data.report",

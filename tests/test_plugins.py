@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 import yaml
 
@@ -26,6 +27,7 @@ from controller.spec import SHIPPED
 from hil import controllers
 from hil.cli import main
 from hil.data.record import read_events, read_json
+from hil.data.report import DIAGNOSTICS_FIGURE, diagnostics_figure, load_run
 from hil.data.rundir import read_ticks, ticks_path
 from hil.errors import ConfigError
 
@@ -132,6 +134,41 @@ def test_the_example_runs_in_simulation_and_follows_the_path(
     assert again.name == "los_pid:LosPid" and again.sections["los_pid"] == options
 
 
+def _meaning(run_dir: Path, column: str) -> tuple[str, str]:
+    """The (unit, doc) ``ticks.parquet`` of ``run_dir`` records for ``column``."""
+    meta = pq.read_schema(ticks_path(run_dir)).field(column).metadata or {}
+    return meta.get(b"unit", b"").decode(), meta.get(b"doc", b"").decode()
+
+
+EXAMPLE_MEANINGS = {"i_u": ("m", "integral of u_d - u"), "i_psi": ("rad s", "integral of psi_e"),
+                    "beta_c": ("rad", "command-filter output for beta (Eq. 10)")}
+"""What the example declares for three of its diagnostics (examples/los_pid)."""
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.usefixtures("matplotlib_fonts_loaded")   # it draws the figures
+def test_the_example_s_diagnostics_keep_their_unit_and_doc_in_the_table_and_figures(
+        los_pid: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    code, err = run_cli(capsys, "run", str(PAPER), "--controller", los_pid, "--duration", "2",
+                        "--out", str(out))
+    assert code == 0, err
+    for column, meaning in EXAMPLE_MEANINGS.items():
+        assert _meaning(out, column) == meaning, column
+    assert _meaning(out, "y_e") == ("m", "cross-track error (path frame)")  # hil's own
+    # its own diagnostics get a figure of their own, each panel its unit and doc
+    assert (out / DIAGNOSTICS_FIGURE).read_bytes()[:4] == b"\x89PNG"
+    figure = diagnostics_figure([load_run(out)])
+    assert figure is not None
+    panels = {p.ylabel: p.title for p in figure.panels}
+    assert panels["i_psi [rad s]"] == "integral of psi_e"
+    assert panels["i_u [m]"] == "integral of u_d - u"
+    assert "beta_c [rad]" not in panels   # drawn in Figure 7, in its unit
+    # a run saved again through the Python API keeps them
+    saved = hil.open_run(out).save(tmp_path / "again")
+    assert _meaning(saved, "i_psi") == EXAMPLE_MEANINGS["i_psi"]
+
+
 @pytest.mark.realtime   # a bench run that must complete: alone, or it may storm
 @pytest.mark.timeout(120)
 def test_the_example_runs_on_the_emulated_bench(
@@ -146,6 +183,8 @@ def test_the_example_runs_on_the_emulated_bench(
     ticks = read_ticks(ticks_path(out))
     assert len(ticks["tick"]) == 300 and {"i_u", "i_psi", "propeller_speed_rad_s"} <= set(ticks)
     assert np.all(np.isfinite(ticks["tau_u"])) and np.max(ticks["propeller_speed_rad_s"]) > 1.0
+    for column, meaning in EXAMPLE_MEANINGS.items():   # the bench's table says what they mean
+        assert _meaning(out, column) == meaning, column
 
 
 @pytest.mark.timeout(180)
@@ -242,6 +281,7 @@ def test_a_controller_failing_in_a_simulation_ends_it_faulted_with_one_sentence(
 
 
 @pytest.mark.timeout(60)
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the ESO metrics
 def test_finite_outputs_whose_sum_overflows_are_no_fault(tmp_path: Path) -> None:
     """The per-tick screen sums the output's fields; a sum that overflows on finite values
     sends the tick to the field-by-field check, which lets it pass."""
@@ -300,6 +340,24 @@ def test_a_controller_failing_on_the_bench_stops_it_safely(
     safe = [e for e in events if e["kind"] == "safe_state"]
     assert {e["device"] for e in safe} == {"propeller", "rudder"}
     assert len(read_ticks(ticks_path(out))["tick"]) == 100  # nothing after the failing tick
+
+
+@pytest.mark.realtime   # a bench run
+@pytest.mark.timeout(120)
+def test_a_controller_failing_while_the_bench_builds_it_writes_its_fault(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "bench"
+    name = "plugin_fakes:RaisesInInit"
+    code, err = run_cli(capsys, "run", str(BENCH), "--set", f"controller.name={name}",
+                        "--duration", "3", "--no-live", "--no-figures", "--out", str(out),
+                        "--set", "bench.realtime.controller_fifo_priority=0")
+    sentence = (f"controller {name}: building it raised ValueError: no gain table for this "
+                "vehicle")
+    assert code == 4 and f"faulted: {sentence}" in err, err
+    assert read_json(out / "metrics.json")["status"] == "faulted"
+    [fault] = [e for e in read_events(out / "events.jsonl") if e["kind"] == "controller_fault"]
+    assert fault["message"] == sentence and fault["tick"] == 0
+    assert len(read_ticks(ticks_path(out))["tick"]) == 0
 
 
 @pytest.mark.realtime   # a bench run

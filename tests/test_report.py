@@ -12,7 +12,15 @@ import pytest
 from controller.spec import SHIPPED
 from hil.controllers import diagnostics_of
 from hil.data.record import TickWriter, write_json
-from hil.data.report import FIGURES, envelope, find_limits, redraw
+from hil.data.report import (
+    FIGURES,
+    RunData,
+    _lines,
+    diagnostics_figure,
+    envelope,
+    find_limits,
+    redraw,
+)
 from hil.data.rundir import read_ticks
 from hil.sim.loop import COLUMN_UNITS
 
@@ -92,3 +100,32 @@ def test_the_run_directory_doc_gives_each_column_its_unit(column: str) -> None:
     assert rows, f"{column} is not documented"
     unit = rows[0].split("|")[2].strip()
     assert unit == UNITS[column]
+
+
+def test_a_diagnostic_is_drawn_under_its_own_unit_and_doc() -> None:
+    """Figure 7 draws a beta_c recorded in rad; one recorded in another unit goes to Figure 8
+    under that unit, beside a plug-in's own diagnostic titled with its doc."""
+    t = np.arange(100) * 1e-3
+    columns = {"t": t, "beta": 0 * t, "beta_c": t, "i_psi": 2 * t, "y_e": t}
+
+    def run(label: str, units: dict[str, str]) -> RunData:
+        return RunData(label, columns, {}, {}, {"t": "s", "beta": "rad", "y_e": "m", **units},
+                       {"i_psi": "integral of psi_e", "beta_c": "filtered sideslip"})
+
+    radians = run("a", {"beta_c": "rad", "i_psi": "rad s"})
+    assert radians.diagnostics() == ["beta_c", "i_psi"]
+    figure = diagnostics_figure([radians])
+    assert figure is not None
+    assert [(p.ylabel, p.title) for p in figure.panels] == [("i_psi [rad s]",
+                                                             "integral of psi_e")]
+    filters = FIGURES["fig7_filters.png"].panels[0]
+    assert filters.unit == "rad"
+    assert [c for c, _, _ in _lines(radians, filters.curves[0], False, filters.unit)] == [
+        "beta_c", "beta"]
+    degrees = run("b", {"beta_c": "deg", "i_psi": "rad s"})
+    assert [c for c, _, _ in _lines(degrees, filters.curves[0], False, filters.unit)] == []
+    figure = diagnostics_figure([degrees])
+    assert figure is not None
+    assert [(p.ylabel, p.title) for p in figure.panels] == [
+        ("beta_c [deg]", "filtered sideslip"), ("i_psi [rad s]", "integral of psi_e")]
+    assert diagnostics_figure([RunData("c", {"t": t, "y_e": t}, {}, {})]) is None

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING, Any
 
-from controller.base import OUTPUT_FIELDS
+from controller.base import OUTPUT_FIELDS, ControlOutput
 from controller.contract import diagnostic_getter
 from drivers.base import Device
 from drivers.contracts import Drive
@@ -85,7 +85,6 @@ from hil.realtime.witness import HostPauses
 from hil.tick import STATE
 
 if TYPE_CHECKING:
-    from controller.base import ControlOutput
     from hil.bench.fault_injection import FaultInjector
     from plant.params import State
 
@@ -529,7 +528,6 @@ class ControlLoop:
         """Build what the ticks use: the controller and its allocation, the clock, the
         exchange workers, the tick's records and their precomputed places; reset the controller
         on the plant's first state."""
-        from controller.base import ControlOutput
         from hil.controllers import build_controller, output_fault, step_fault
         from plant.paths import build_path
 

@@ -24,6 +24,7 @@ from hil.bench.supervisor import Outcome, Supervisor
 from hil.config.bench import BenchSettings
 from hil.config.loader import Config, to_yaml
 from hil.config.record import record_spec
+from hil.controllers import diagnostic_docs
 from hil.data.rebuild import sim_metrics
 from hil.data.record import RunRecorder, make_run_dir
 from hil.data.rundir import RunStatus
@@ -62,7 +63,8 @@ def run_bench(config: Config, options: RunOptions | None = None) -> int:
         run_dir = make_run_dir(RUNS_DIR, config.name)
     layout = row_layout(config)
     recorder = RunRecorder(run_dir, layout.names, background=True, units=layout.units,
-                           csv=record_spec(config.sections).csv)
+                           csv=record_spec(config.sections).csv,
+                           docs=diagnostic_docs(config.scenario.controller.name))
     try:
         outcome, problem = _run_recorded(config, options, run_dir, recorder)
     except BaseException:

@@ -59,6 +59,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         return run_bench(config, RunOptions(out=args.out, no_live=args.no_live,
                                             no_figures=args.no_figures, faults=faults))
+    from hil.controllers import diagnostic_docs
     from hil.data.report import RunData, draw_figures
     from hil.sim.run import run_to_dir
 
@@ -71,8 +72,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     metrics = read_metrics(run_dir)
     if not args.no_figures:
         columns = {name: result[name] for name in result.columns}
-        draw_figures([RunData(config.scenario.controller.name, columns, metrics,
-                              to_data(config))], run_dir)
+        name = config.scenario.controller.name
+        draw_figures([RunData(name, columns, metrics, to_data(config), result.units,
+                              diagnostic_docs(name))], run_dir)
     console.print(_metrics_table(metrics))
     window_note(metrics, console.print)
     console.print(f"wrote {run_dir}", markup=False, soft_wrap=True)

@@ -84,24 +84,24 @@ DOCS: dict[str, str] = {
     "tau_r_cmd": "yaw moment demanded (before saturation)", "tau_u": "surge force applied",
     "tau_r": "yaw moment applied", "d_u": "true lumped surge disturbance",
     "d_v": "true lumped sway disturbance", "d_r": "true lumped yaw disturbance",
-    "d_u_hat": "ESO estimate of d_u", "d_v_hat": "ESO estimate of d_v",
-    "d_r_hat": "ESO estimate of d_r", "beta_c": "command-filter output for beta (Eq. 10)",
-    "beta_c_dot": "its derivative", "r_c": "command-filter output for r_d",
-    "r_c_dot": "its derivative", "chi_u": "surge auxiliary saturation compensator state",
-    "chi_r": "yaw auxiliary saturation compensator state",
     "x_meas": "x as the sensors measured it", "y_meas": "y as the sensors measured it",
     "psi_meas": "psi as the sensors measured it", "u_meas": "u as the sensors measured it",
     "v_meas": "v as the sensors measured it", "r_meas": "r as the sensors measured it",
     "tau_v": "sway force the reported actuators produced",
     "lateness_us": "how late the tick woke",
 }
-"""What each known column means (docs/run-directory.md has them with their units)."""
+"""What each column hil records itself means, whatever the controller
+(docs/run-directory.md has them with their units); a controller's declared diagnostics bring
+their own (:class:`controller.contract.Diagnostic`, the ``docs`` of :func:`schema`)."""
 
 
 def schema(columns: Sequence[str], units: Mapping[str, str],
-           metadata: Mapping[str, str] | None = None) -> pa.Schema:
-    """The float64 schema of a tick table: each field with its ``unit`` and ``doc``."""
-    docs = dict(DOCS)
+           metadata: Mapping[str, str] | None = None,
+           docs: Mapping[str, str] | None = None) -> pa.Schema:
+    """The float64 schema of a tick table: each field with its ``unit`` and ``doc`` (from
+    ``docs``, the controller's declared diagnostics', then :data:`DOCS` and the actuators'
+    columns)."""
+    docs = {**DOCS, **(docs or {})}
     for pair in actuators_in(columns):
         docs[pair.setpoint] = f"{pair.label} setpoint sent to the device of {pair.actuator}"
         docs[pair.feedback] = f"{pair.label} the device of {pair.actuator} reported"
@@ -130,10 +130,13 @@ def footer_metadata(table_schema: pa.Schema, metadata: Mapping[str, str]) -> dic
 class ParquetTickWriter:
     """Writes ``ticks.parquet`` in this process: ``write(row)`` buffers one tick (floats in
     column order); a row group goes to the file every ``flush_interval_s`` [s] of wall time, on
-    :meth:`flush` and on :meth:`close`, which writes the footer with the run's ``status``."""
+    :meth:`flush` and on :meth:`close`, which writes the footer with the run's ``status``.
+    ``docs``: the meaning of columns :data:`DOCS` does not know (a controller's
+    diagnostics)."""
 
     def __init__(self, path: str | Path, columns: Sequence[str], units: Mapping[str, str],
-                 config_yaml: str = "", flush_interval_s: float = FLUSH_INTERVAL_S) -> None:
+                 config_yaml: str = "", flush_interval_s: float = FLUSH_INTERVAL_S,
+                 docs: Mapping[str, str] | None = None) -> None:
         self.path = Path(path)
         self.columns = tuple(columns)
         if not self.columns or len(set(self.columns)) != len(self.columns):
@@ -141,7 +144,7 @@ class ParquetTickWriter:
         self.flush_interval_s = flush_interval_s
         self.rows_written = 0
         self._width = len(self.columns)
-        self._schema = schema(self.columns, units)
+        self._schema = schema(self.columns, units, docs=docs)
         self._config = config_yaml
         self._writer: pq.ParquetWriter | None = pq.ParquetWriter(
             self.path, self._schema, **WRITER_OPTIONS)
@@ -205,7 +208,8 @@ class BackgroundParquetWriter:
     own session and process group (:attr:`pid`); it exits when its pipe closes."""
 
     def __init__(self, path: str | Path, columns: Sequence[str], units: Mapping[str, str],
-                 config_yaml: str = "", flush_interval_s: float = FLUSH_INTERVAL_S) -> None:
+                 config_yaml: str = "", flush_interval_s: float = FLUSH_INTERVAL_S,
+                 docs: Mapping[str, str] | None = None) -> None:
         self.path = Path(path)
         self.columns = tuple(columns)
         self.flush_interval_s = flush_interval_s
@@ -222,7 +226,7 @@ class BackgroundParquetWriter:
             with contextlib.suppress(OSError):
                 fcntl.fcntl(self._child.stdin.fileno(), fcntl.F_SETPIPE_SZ, _PIPE_SIZE_BYTES)
         self._send(b"H", json.dumps({"columns": self.columns, "units": dict(units),
-                                     "config": config_yaml,
+                                     "docs": dict(docs or {}), "config": config_yaml,
                                      "flush_interval_s": flush_interval_s}).encode())
         self._last_flush = time.monotonic()
 
@@ -313,7 +317,8 @@ def _child(path: str) -> None:
             if kind == b"H":
                 header = json.loads(payload)
                 writer = ParquetTickWriter(path, header["columns"], header["units"],
-                                           header["config"], header["flush_interval_s"])
+                                           header["config"], header["flush_interval_s"],
+                                           header.get("docs"))
                 width_bytes = 8 * len(writer.columns)
             elif kind == b"R" and writer is not None:
                 data = pending + payload
@@ -339,6 +344,15 @@ def read_parquet_ticks(path: str | Path) -> tuple[dict[str, np.ndarray], dict[st
     meta = {k.decode(): v.decode() for k, v in (pq.read_metadata(path).metadata or {}).items()
             if not k.startswith(b"ARROW:")}
     return columns, units, meta
+
+
+def column_meanings(path: str | Path) -> tuple[dict[str, str], dict[str, str]]:
+    """Each column's ``unit`` and ``doc`` as a ``ticks.parquet`` records them (its schema
+    alone: no row is read)."""
+    fields = list(pq.read_schema(path))
+    units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in fields}
+    docs = {f.name: (f.metadata or {}).get(b"doc", b"").decode() for f in fields}
+    return units, docs
 
 
 def count_parquet_rows(path: str | Path) -> int:

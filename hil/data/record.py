@@ -323,12 +323,15 @@ class RunRecorder(_Closing):
     ``background=True`` writes the tick table in a child process (simulations, the bench).
     Given the columns' ``units``, the table is ``ticks.parquet`` (:mod:`hil.data.parquet_ticks`:
     row groups every 0.25 s at most, the config and the status in its metadata; with ``csv``,
-    ``ticks.csv`` is exported beside it when it is closed), else ``ticks.csv``.
+    ``ticks.csv`` is exported beside it when it is closed), else ``ticks.csv``; ``docs`` gives
+    the Parquet table the meaning of the columns hil does not know (a controller's declared
+    diagnostics: :func:`hil.data.parquet_ticks.schema`).
     """
 
     def __init__(self, run_dir: str | Path, columns: Sequence[str],
                  flush_interval_s: float = FLUSH_INTERVAL_S, background: bool = False,
-                 units: Mapping[str, str] | None = None, csv: bool = False) -> None:
+                 units: Mapping[str, str] | None = None, csv: bool = False,
+                 docs: Mapping[str, str] | None = None) -> None:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self._csv = csv and units is not None
@@ -340,7 +343,8 @@ class RunRecorder(_Closing):
                        else parquet_ticks.ParquetTickWriter)
             self.ticks = parquet(self.run_dir / TICKS_PARQUET, columns, units,
                                  flush_interval_s=min(flush_interval_s,
-                                                      parquet_ticks.FLUSH_INTERVAL_S))
+                                                      parquet_ticks.FLUSH_INTERVAL_S),
+                                 docs=docs)
         else:
             writer = BackgroundTickWriter if background else TickWriter
             self.ticks = writer(self.run_dir / TICKS_FILE, columns, flush_interval_s)

@@ -7,7 +7,13 @@ The figures follow the paper's Figures 2-6, plus the command filters of Figure 6
 - ``fig4_velocities.png``: surge u (with u_d), sway v, yaw rate r,
 - ``fig5_inputs.png``: tau_u and tau_r, demanded and applied, with the saturation limits,
 - ``fig6_estimates.png``: the ESOs' estimates against the true lumped disturbances,
-- ``fig7_filters.png``: the command filters' outputs against their inputs.
+- ``fig7_filters.png``: the command filters' outputs against their inputs,
+- ``fig8_diagnostics.png``: every other diagnostic the controller declares (a plug-in's own),
+  one panel each, labelled with the unit and titled with the doc it declared
+  (:class:`controller.contract.Diagnostic`, as ``ticks.parquet`` records them).
+
+A diagnostic is drawn in a panel of Figures 6 and 7 only when its recorded unit is the
+panel's; one in another unit is drawn in Figure 8 under its own.
 
 A curve whose columns are not in a run's ``ticks.csv`` is left out, and a figure with nothing
 to show is not written, so the figures work for the bench's tables too. Long runs are reduced to
@@ -18,7 +24,7 @@ visible.
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +36,9 @@ import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 
+from hil.data.parquet_ticks import column_meanings  # noqa: E402
 from hil.data.rundir import read_config, read_metrics, read_ticks, ticks_path  # noqa: E402
+from hil.tick import actuators_in, reserved_columns  # noqa: E402
 
 MAX_POINTS = 3000
 """Points per curve after envelope reduction (about two per pixel column of a figure)."""
@@ -46,9 +54,23 @@ class RunData:
     columns: dict[str, np.ndarray]
     metrics: dict[str, Any]
     config: dict[str, Any]
+    units: dict[str, str] = field(default_factory=dict)
+    """Each column's unit, where known (``ticks.parquet`` records them; a CSV does not)."""
+    docs: dict[str, str] = field(default_factory=dict)
+    """Each column's meaning, where known (a diagnostic's is the one its controller
+    declared)."""
 
     def has(self, *names: str) -> bool:
         return all(n in self.columns for n in names)
+
+    def diagnostics(self) -> list[str]:
+        """The columns that are its controller's declared diagnostics, in recorded order
+        (neither a column hil records itself, an actuator's nor a device's latency)."""
+        own = reserved_columns()
+        actuators = {c for pair in actuators_in(self.columns)
+                     for c in (pair.setpoint, pair.feedback)}
+        return [c for c in self.columns if c not in own and c not in actuators
+                and not c.endswith("_latency_us")]
 
 
 @dataclass(frozen=True)
@@ -70,6 +92,14 @@ class Panel:
     ylabel: str
     curves: tuple[Curve, ...]
     limits: tuple[str, str] | None = None
+    title: str = ""
+    """Said above the panel (a diagnostic's doc)."""
+
+    @property
+    def unit(self) -> str | None:
+        """The unit in the y label's brackets (``d_u [m/s^2]``), None without one."""
+        head, mark, rest = self.ylabel.partition(" [")
+        return rest[:-1] if mark and rest.endswith("]") else None
 
 
 @dataclass(frozen=True)
@@ -115,13 +145,54 @@ FIGURES: dict[str, Figure] = {
 }
 
 
+DIAGNOSTICS_FIGURE = "fig8_diagnostics.png"
+
+PLOTTED = frozenset(name for figure in FIGURES.values() for panel in figure.panels
+                    for curve in panel.curves for name in (curve.column, curve.reference)
+                    if name)
+"""The columns Figures 3-7 draw."""
+
+
+def diagnostics_figure(runs: Sequence[RunData]) -> Figure | None:
+    """Figure 8: one panel per declared diagnostic of ``runs`` that Figures 6 and 7 do not
+    draw in its unit, labelled ``name [unit]`` and titled with its doc (the first run's that
+    has one); None when there is none."""
+    panels: dict[tuple[str, str], Panel] = {}
+    for run in runs:
+        for name in run.diagnostics():
+            unit = run.units.get(name, "")
+            if name in PLOTTED and (not unit or _panel_unit(name) == unit):
+                continue   # drawn in its place in Figures 6-7 (a CSV run records no unit)
+            key = (name, unit)
+            doc = run.docs.get(name, "")
+            if key not in panels or (doc and not panels[key].title):
+                panels[key] = Panel(f"{name} [{unit}]" if unit else name,
+                                    (Curve(name, name),), title=doc)
+    if not panels:
+        return None
+    return Figure("Declared diagnostics (each panel titled with its doc)",
+                  tuple(panels.values()))
+
+
+def _panel_unit(column: str) -> str | None:
+    """The unit of the panel of Figures 3-7 that draws ``column``."""
+    return next((panel.unit for figure in FIGURES.values() for panel in figure.panels
+                 for curve in panel.curves if column in (curve.column, curve.reference)), None)
+
+
 def load_run(run_dir: str | Path, label: str | None = None) -> RunData:
-    """Read the ticks, metrics and resolved config of ``run_dir`` (:mod:`hil.data.rundir`)."""
+    """Read the ticks, metrics and resolved config of ``run_dir`` (:mod:`hil.data.rundir`),
+    and from a ``ticks.parquet`` each column's unit and doc."""
     run_dir = Path(run_dir)
     metrics = read_metrics(run_dir)
     config = read_config(run_dir)
     name = label or str(metrics.get("controller") or run_dir.name)
-    return RunData(name, read_ticks(ticks_path(run_dir)), metrics, config)
+    path = ticks_path(run_dir)
+    units: dict[str, str] = {}
+    docs: dict[str, str] = {}
+    if path.suffix == ".parquet":
+        units, docs = column_meanings(path)
+    return RunData(name, read_ticks(path), metrics, config, units, docs)
 
 
 def find_limits(config: Mapping[str, Any]) -> dict[str, float]:
@@ -170,7 +241,11 @@ def draw_figures(runs: Sequence[RunData], out_dir: str | Path) -> list[Path]:
     path_file = _draw_path(runs, colours, out_dir / "fig2_path.png")
     if path_file:
         written.append(path_file)
-    for name, figure in FIGURES.items():
+    figures = dict(FIGURES)
+    diagnostics = diagnostics_figure(runs)
+    if diagnostics is not None:
+        figures[DIAGNOSTICS_FIGURE] = diagnostics
+    for name, figure in figures.items():
         target = _draw_panels(runs, colours, figure, out_dir / name)
         if target:
             written.append(target)
@@ -226,7 +301,7 @@ def _draw_panels(runs: Sequence[RunData], colours: Mapping[str, str], figure: Fi
                  target: Path) -> Path | None:
     several = len(runs) > 1
     shown = [p for p in figure.panels
-             if any(any(_lines(run, c, several)) for run in runs for c in p.curves)]
+             if any(any(_lines(run, c, several, p.unit)) for run in runs for c in p.curves)]
     if not shown:
         return None
     span = _zoom_span(figure, runs)
@@ -255,12 +330,13 @@ def _draw_panel(ax: Axes, panel: Panel, runs: Sequence[RunData], colours: Mappin
                 span: tuple[float, float] | None, legend: bool) -> None:
     """One subplot: every run's curves over the whole run, or only over ``span`` [s]."""
     several = len(runs) > 1
-    drawing = [run for run in runs if any(any(_lines(run, c, several)) for c in panel.curves)]
+    drawing = [run for run in runs
+               if any(any(_lines(run, c, several, panel.unit)) for c in panel.curves)]
     for run in drawing:
         t = run.columns["t"]
         keep = slice(None) if span is None else slice(*np.searchsorted(t, span))
         for curve in panel.curves:
-            for column, style, label in _lines(run, curve, several):
+            for column, style, label in _lines(run, curve, several, panel.unit):
                 # alone in its panel, a run's reference is black so the two lines differ
                 colour = "k" if style == "--" and len(drawing) == 1 else colours[run.label]
                 ax.plot(*envelope(t[keep], run.columns[column][keep]), style, color=colour,
@@ -279,21 +355,32 @@ def _draw_panel(ax: Axes, panel: Panel, runs: Sequence[RunData], colours: Mappin
             _clip_view(ax, panel.limits, limits)
     if span is None:
         ax.set_ylabel(panel.ylabel)
+        if panel.title:
+            ax.set_title(panel.title, fontsize="small", loc="left")
     ax.grid(True, alpha=0.3)
     if legend and ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper right", fontsize="x-small", ncol=2)
 
 
-def _lines(run: RunData, curve: Curve, several: bool) -> Iterator[tuple[str, str, str]]:
-    """(column, line style, legend label) of the lines one curve draws for one run. With
+def _lines(run: RunData, curve: Curve, several: bool, unit: str | None = None
+           ) -> Iterator[tuple[str, str, str]]:
+    """(column, line style, legend label) of the lines one curve draws for one run, in a
+    panel of ``unit`` (a column the run records in another unit is not drawn there). With
     several runs the legend names the runs (the title says what the styles mean)."""
-    if not run.has("t", curve.column):
+    if not run.has("t", curve.column) or not _in_unit(run, curve.column, unit):
         return
     if curve.optional and not np.any(run.columns[curve.column]):
         return  # this run's controller has no such signal: nothing to compare its truth with
     yield curve.column, "-", run.label if several else curve.label
-    if curve.reference and run.has("t", curve.reference):
+    if curve.reference and run.has("t", curve.reference) and _in_unit(run, curve.reference,
+                                                                       unit):
         yield curve.reference, "--", "_nolegend_" if several else curve.reference_label
+
+
+def _in_unit(run: RunData, column: str, unit: str | None) -> bool:
+    """Whether ``run`` records ``column`` in ``unit`` (or either is unknown)."""
+    recorded = run.units.get(column)
+    return unit is None or not recorded or recorded == unit
 
 
 def _clip_view(ax: Axes, keys: tuple[str, str], limits: Mapping[str, float]) -> None:

@@ -20,7 +20,7 @@ from rich.table import Table
 
 from controller.spec import SHIPPED
 from hil.config.loader import Config, to_data
-from hil.controllers import controller_class, with_controller
+from hil.controllers import controller_class, diagnostic_docs, with_controller
 from hil.data.record import METRICS_FILE, read_json, write_json
 from hil.data.report import RunData, draw_figures, load_run
 from hil.data.rundir import RunStatus, run_status
@@ -73,7 +73,8 @@ def run_comparison(config: Config, out_dir: str | Path,
         if figures:
             drawn.append(RunData(LABELS.get(name, name),
                                  {column: result[column] for column in result.columns},
-                                 metrics, to_data(run_config)))
+                                 metrics, to_data(run_config), result.units,
+                                 diagnostic_docs(given)))
     comparison = {
         "config": config.file,
         "scenario": config.scenario.name,

@@ -18,6 +18,7 @@ from controller.base import ControlOutput
 from hil.config.loader import Config, to_yaml
 from hil.config.record import record_spec
 from hil.config.scenario import Scenario
+from hil.controllers import diagnostic_docs
 from hil.data.rebuild import sim_metrics
 from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter
 from hil.data.rundir import RunStatus, count_rows, read_ticks
@@ -65,7 +66,8 @@ def run_to_dir(config: Config, run_dir: str | Path,
     scenario = config.scenario
     rows = rows_of(scenario)
     recorder = RunRecorder(run_dir, rows.layout.names, background=background,
-                           units=rows.layout.units, csv=record_spec(config.sections).csv)
+                           units=rows.layout.units, csv=record_spec(config.sections).csv,
+                           docs=diagnostic_docs(scenario.controller.name))
     recorder.write_config(to_yaml(config))
     rate_hz = scenario.controller.rate_hz
     recorder.event("start", 0, 0.0, controller=scenario.controller.name,
