@@ -7,11 +7,12 @@ from __future__ import annotations
 import io
 from typing import Any
 
+import numpy as np
 import pytest
 from rich.console import Console
 
 from hil.cli.compare import claim_lines
-from hil.sim.compare import check_claims, clipped, inputs_table
+from hil.sim.compare import check_claims, clipped, clipped_seconds, inputs_table
 from plant.params import InputLimits
 
 pytestmark = pytest.mark.unit
@@ -78,3 +79,26 @@ def test_an_ordering_is_explained_by_the_metrics_definition() -> None:
     assert lines[1].startswith("  mse_r no larger for los_pid 0.5 than for proposed (1): ")
     assert "r against each law's own desired yaw rate r_d" in lines[1]
     assert "NO" not in " ".join(lines[:2])
+
+
+def test_clipping_is_read_tick_by_tick_from_each_law_s_own_columns() -> None:
+    """A law whose applied input differs from its demand only between its extremes (a rate
+    limit, a dead band) has the same extremes applied and demanded; its own columns show it."""
+    demanded = np.array([0.0, 100.0, 50.0, 0.0])
+    applied = np.array([0.0, 100.0, 20.0, 0.0])
+    zero = np.zeros(4)
+    seconds = clipped_seconds({"tau_u": applied, "tau_u_cmd": demanded, "tau_r": zero,
+                               "tau_r_cmd": zero}, 0.001)
+    assert seconds == {"u": 0.001, "r": 0.0}
+    limiter = metrics(3.0, 100.0, 100.0, 0.0, 0.0)
+    assert clipped(limiter) is False   # its extremes alone would say no
+    runs = {"proposed": metrics(1.0, 100.0, 100.0, 0.0, 0.0), "rate_limited": limiter}
+    per_run = {"proposed": {"u": 0.0, "r": 0.0}, "rate_limited": seconds}
+    claims = check_claims(runs, LIMITS, per_run)
+    assert claims["clipped"] == {"proposed": False, "rate_limited": True}
+    shown = comparison(runs)
+    for name, run in shown["controllers"].items():
+        run["clipped_s"] = per_run[name]
+    table = text(inputs_table(shown))
+    assert "rate_limited 100 100 0 0 0 yes: u 0.001 s" in table
+    assert "proposed 100 100 0 0 0 no" in table

@@ -199,6 +199,13 @@ def test_hil_compare_runs_the_example_beside_the_shipped_three(
     for name, run in comparison["controllers"].items():
         assert run["status"] == "completed" and run["metrics"]["controller"] == name
         assert ticks_path(out / name).is_file()
+        # each law's clipping, read from its own applied and demanded columns
+        ticks = read_ticks(ticks_path(out / name))
+        differs = np.abs(ticks["tau_u"] - ticks["tau_u_cmd"]) > 1e-6 * np.maximum(
+            1.0, np.abs(ticks["tau_u_cmd"]))
+        assert run["clipped_s"]["u"] == pytest.approx(np.count_nonzero(differs) * 1e-3)
+        assert comparison["claims"]["clipped"][name] == any(
+            v > 0 for v in run["clipped_s"].values())
     assert "los_pid" not in comparison["paper"]  # no paper row for a law the paper lacks
 
 

@@ -69,6 +69,8 @@ def run_comparison(config: Config, out_dir: str | Path,
         result = run_to_dir(run_config, out_dir / name, progress)
         metrics = read_json(out_dir / name / METRICS_FILE)
         runs[name] = {"run_dir": name, "metrics": metrics, "status": result.status,
+                      "clipped_s": clipped_seconds(
+                          {c: result[c] for c in INPUT_PAIRS_FLAT}, 1.0 / spec.rate_hz),
                       **({"reason": result.reason} if result.reason else {})}
         if figures:
             drawn.append(RunData(LABELS.get(name, name),
@@ -85,7 +87,8 @@ def run_comparison(config: Config, out_dir: str | Path,
         "paper": {name: PAPER_TABLE1[name] for name in controllers if name in PAPER_TABLE1},
         "controllers": runs,
         "claims": check_claims({name: run["metrics"] for name, run in runs.items()},
-                               config.scenario.limits),
+                               config.scenario.limits,
+                               {name: run["clipped_s"] for name, run in runs.items()}),
     }
     write_json(out_dir / COMPARISON_FILE, comparison)
     if figures:
@@ -138,6 +141,24 @@ CLIP_TOLERANCE = 1e-6
 """Relative difference between a demanded and an applied extreme that counts as clipping."""
 
 
+INPUT_PAIRS = {"u": ("tau_u", "tau_u_cmd"), "r": ("tau_r", "tau_r_cmd")}
+"""Each input axis: its applied and its demanded column."""
+INPUT_PAIRS_FLAT = tuple(c for pair in INPUT_PAIRS.values() for c in pair)
+
+
+def clipped_seconds(columns: Mapping[str, np.ndarray], dt: float) -> dict[str, float]:
+    """How long each input of a run was applied other than demanded [s] (``u``, ``r``),
+    read tick by tick from the run's own applied and demanded columns (a law that clips, a
+    rate limit, a dead band: any tick where the two differ by more than
+    :data:`CLIP_TOLERANCE` relative)."""
+    out = {}
+    for axis, (applied, demanded) in INPUT_PAIRS.items():
+        a, d = np.asarray(columns[applied]), np.asarray(columns[demanded])
+        differs = np.abs(a - d) > CLIP_TOLERANCE * np.maximum(1.0, np.abs(d))
+        out[axis] = float(np.count_nonzero(differs)) * dt
+    return out
+
+
 def clipped(metrics: Mapping[str, Any]) -> bool | None:
     """Whether a run's applied inputs differ from its demands (the law, or the bench's
     limits, clipped them), read from its own extremes: applied tau_u max/min and |tau_r| max
@@ -155,12 +176,15 @@ def clipped(metrics: Mapping[str, Any]) -> bool | None:
     return any(abs(a - d) > CLIP_TOLERANCE * max(1.0, abs(d)) for a, d in known)
 
 
-def check_claims(metrics: Mapping[str, Mapping[str, Any]], limits: Any) -> dict[str, Any]:
+def check_claims(metrics: Mapping[str, Mapping[str, Any]], limits: Any,
+                 clipped_s: Mapping[str, Mapping[str, float]] | None = None
+                 ) -> dict[str, Any]:
     """The paper's Section 5 claims, checked on our runs: the proposed controller has the
     smallest MSE in each column (and, for a column where it has not, which laws have one no
     larger: ``not_larger_than_proposed``); its applied inputs stay inside the limits; the
     others' demanded inputs exceed them; and whether each run's applied inputs were clipped
-    from its demands (``clipped``)."""
+    from its demands (``clipped``: from its own columns, :func:`clipped_seconds`, where
+    ``clipped_s`` has the run; else from its metrics' extremes, :func:`clipped`)."""
     claims: dict[str, Any] = {}
     proposed = metrics.get("proposed")
     others = {n: m for n, m in metrics.items() if n != "proposed"}
@@ -173,7 +197,9 @@ def check_claims(metrics: Mapping[str, Mapping[str, Any]], limits: Any) -> dict[
             for key, ok in claims["proposed_smallest"].items() if not ok}
         claims["proposed_within_limits"] = _within(proposed, limits)
     claims["demanded_exceeds_limits"] = {n: _exceeds(m, limits) for n, m in metrics.items()}
-    claims["clipped"] = {n: clipped(m) for n, m in metrics.items()}
+    seconds = clipped_s or {}
+    claims["clipped"] = {n: any(v > 0.0 for v in seconds[n].values()) if n in seconds
+                         else clipped(m) for n, m in metrics.items()}
     return claims
 
 
@@ -240,7 +266,8 @@ def inputs_table(comparison: Mapping[str, Any]) -> Table:
     limits = comparison["limits"]
     runs = comparison["controllers"]
     shipped = [n for n in runs if n in SHIPPED and n != "proposed"]
-    caption = "clipped: the applied extremes differ from the demanded ones"
+    caption = ("clipped: how long the applied inputs differed from the demanded ones, tick by "
+               "tick in each law's own columns")
     if shipped and not comparison.get("saturate_baselines", True):
         caption = (f"the shipped baselines ({', '.join(LABELS.get(n, n) for n in shipped)}) "
                    "run unsaturated, as in the paper's Fig. 5 (controller.saturate_baselines: "
@@ -260,8 +287,13 @@ def inputs_table(comparison: Mapping[str, Any]) -> Table:
             return f"{value:.4g}" if isinstance(value, int | float) else "-"
 
         outside = (m.get("saturated_u_s") or 0.0) + (m.get("saturated_r_s") or 0.0)
-        was = clipped(m)
+        seconds = run.get("clipped_s")
+        if isinstance(seconds, Mapping):   # from its own columns
+            held = [f"{axis} {v:.3g} s" for axis, v in seconds.items() if v > 0.0]
+            cell = f"yes: {', '.join(held)}" if held else "no"
+        else:                              # an older comparison: its extremes
+            was = clipped(m)
+            cell = "-" if was is None else ("yes" if was else "no")
         table.add_row(LABELS.get(name, name), num("tau_u_cmd_max"), num("tau_u_max"),
-                      num("tau_r_cmd_max_abs"), num("tau_r_max_abs"), f"{outside:.3g}",
-                      "-" if was is None else ("yes" if was else "no"))
+                      num("tau_r_cmd_max_abs"), num("tau_r_max_abs"), f"{outside:.3g}", cell)
     return table
