@@ -27,6 +27,13 @@ def test_schema_shows_an_installed_plugins_options(capsys: pytest.CaptureFixture
                if line.startswith("| `controller.los_pid.kp_psi` |"))
     assert row == ("| `controller.los_pid.kp_psi` | a number in 1/s^2 of at least 0 | `4` | "
                    "heading proportional gain |")
+    # the plug-in law's declared diagnostics, with the unit and meaning ticks.parquet carries
+    from los_pid import LosPid
+
+    section = text[text.index("## `controller.los_pid`"):]
+    for d in LosPid.diagnostics:
+        assert f"| `{d.name}` | {d.unit} | {d.doc} |" in section, d
+    assert "| `i_psi` | rad s | integral of psi_e |" in section
     assert text.startswith(reference_markdown())   # hil's own first, unchanged
 
 

@@ -203,7 +203,20 @@ def _plugin_sections() -> list[str]:
                               f"{_dist(entry)})",
                               f"The options the installed plug-in `{name}` declares (its "
                               "`Options`); `hil schema --no-plugins` leaves this out.", rows)
+            if group == CONTROLLERS_GROUP:
+                lines += _diagnostic_rows(name, getattr(cls, "diagnostics", ()))
     return lines
+
+
+def _diagnostic_rows(name: str, diagnostics: Any) -> list[str]:
+    """The columns controller ``name`` records beside hil's own (its declared diagnostics,
+    :class:`controller.contract.Diagnostic`: name, unit, doc), as ``ticks.parquet`` carries
+    them."""
+    if not diagnostics:
+        return []
+    return ["", f"Columns `{name}` records in `ticks.parquet` beside hil's own (its declared "
+            "diagnostics):", "", "| column | unit | meaning |", "|---|---|---|",
+            *(f"| `{d[0]}` | {d[1]} | {d[2]} |" for d in diagnostics)]
 
 
 def _others(group: str) -> list[tuple[str, Any]]:
