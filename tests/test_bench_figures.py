@@ -17,6 +17,7 @@ from hil.data.bench_figures import (
     figure_path,
     has_device_columns,
     read_limits,
+    with_actuator_names,
 )
 from hil.data.rundir import read_ticks
 from hil.tick import actuators_in
@@ -206,3 +207,19 @@ def test_no_or_a_broken_config_gives_no_limits(tmp_path: Path) -> None:
     assert read_limits(tmp_path / "config.yaml") == {}
     axes = figure_inputs(synthetic_run(30), {}).axes  # still drawn, without limit lines
     assert all(line.get_linestyle() != ":" for ax in axes for line in ax.get_lines())
+
+
+def test_a_run_directory_from_before_the_actuators_were_named_gets_its_figures(
+        tmp_path: Path) -> None:
+    old = {"speed_sp_rad_s": SPEED_SETPOINT, "speed_rad_s": SPEED_ACTUAL,
+           "angle_sp_rad": ANGLE_SETPOINT, "angle_rad": ANGLE_ACTUAL}
+    new_to_old = {n: o for o, n in old.items()}
+    legacy = {new_to_old.get(k, k): v for k, v in synthetic_run(80).items()}
+    assert "speed_sp_rad_s" in legacy and SPEED_SETPOINT not in legacy
+    write_ticks(tmp_path / "ticks.csv", legacy)
+    assert [p.name for p in draw_bench_figures(tmp_path)] == list(FIGURE_FILES)
+    ticks = with_actuator_names(read_ticks(tmp_path / "ticks.csv"))
+    assert [a.actuator for a in actuators_in(ticks)] == ["propeller", "rudder"]
+    assert with_actuator_names(synthetic_run(5)).keys() == synthetic_run(5).keys()
+    np.testing.assert_allclose(ticks[SPEED_SETPOINT], legacy["speed_sp_rad_s"], rtol=1e-9)
+    np.testing.assert_allclose(ticks[ANGLE_ACTUAL], legacy["angle_rad"], rtol=1e-9)

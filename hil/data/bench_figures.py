@@ -38,6 +38,23 @@ DPI = 120
 Ticks = Mapping[str, np.ndarray]
 
 
+LEGACY_COLUMNS = {"speed_sp_rad_s": "propeller_speed_sp_rad_s",
+                  "speed_rad_s": "propeller_speed_rad_s",
+                  "angle_sp_rad": "rudder_angle_sp_rad", "angle_rad": "rudder_angle_rad"}
+"""The paper's actuator columns as bench runs before issue 20 named them, and their names
+since (each actuator's columns carry its name)."""
+
+
+def with_actuator_names(ticks: Ticks) -> Ticks:
+    """``ticks`` with a run directory's pre-issue-20 actuator columns under today's names
+    (:data:`LEGACY_COLUMNS`), so its figures are drawn as a new run's; a table that has
+    today's names is returned as it is."""
+    if not any(old in ticks and new not in ticks for old, new in LEGACY_COLUMNS.items()):
+        return ticks
+    return {LEGACY_COLUMNS.get(name, name) if LEGACY_COLUMNS.get(name) not in ticks else name:
+            values for name, values in ticks.items()}
+
+
 def display(unit: str) -> tuple[float, str]:
     """(scale, unit shown) of an actuator's column in a figure: rad/s as rpm, rad as deg."""
     return ((RAD_S_TO_RPM, "rpm") if unit == "rad/s" else
@@ -208,7 +225,7 @@ def draw_bench_figures(run_dir: str | Path) -> list[Path]:
     """Draw Figures 13-15 of the bench run in ``run_dir`` from its tick table into PNGs
     beside it; returns their paths (none when the run has no device columns or no ticks)."""
     run_dir = Path(run_dir)
-    ticks = read_ticks(ticks_path(run_dir))
+    ticks = with_actuator_names(read_ticks(ticks_path(run_dir)))
     pairs = actuators_in(ticks)
     if not pairs or not len(ticks[pairs[0].setpoint]):
         return []
