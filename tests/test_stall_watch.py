@@ -98,7 +98,9 @@ def test_the_witness_publishes_a_pause_of_its_own_process_as_it_happens() -> Non
                 time.sleep(0.2)   # the length of the pause itself
                 os.kill(witness.pid, signal.SIGCONT)
                 deadline = time.monotonic() + 5.0
-                while reader.count() == 0 and time.monotonic() < deadline:
+                # until the stop's pause is published: a few-ms hiccup of the host before the
+                # stop may have been published already (count 1, longest 3 ms)
+                while reader.read()[2] < 0.19 and time.monotonic() < deadline:
                     time.sleep(0.01)   # polling the record, with a deadline
                 count, total, longest, recent = reader.read()
                 assert count >= 1 and longest >= 0.19 and total >= longest

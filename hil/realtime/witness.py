@@ -82,8 +82,8 @@ def _watch(period_s: float, threshold_s: float, fifo_priority: int | None,
     record = array("d", bytes(8 * len(PAUSE_RECORD)))
     pauses: list[tuple[float, float]] = []
     count, total, longest = 0, 0.0, 0.0
+    prev = time.monotonic()   # before "watching": a pause right after the start is seen too
     report.send("watching")
-    prev = time.monotonic()
     try:
         while not stop.poll():
             time.sleep(period_s)
