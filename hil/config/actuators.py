@@ -224,8 +224,8 @@ def _entry(index: int, item: Any, devices: Mapping[str, DeviceSpec]) -> Actuator
             raise ConfigError(f"{where}.limits", f"within the device {device}'s own limit "
                               f"+-{bound:g} {cls.unit} ({DEVICE_LIMITS[cls.signal]})",
                               {"min": lo, "max": hi})
-    if cls.signal == "speed_rad_s" and lo is None and hi is None and cls.kind == "propeller":
-        lo, hi = -RATED_SPEED_RAD_S, RATED_SPEED_RAD_S   # a thruster's default: the V90's
+    if lo is None and hi is None and cls.kind == "propeller":  # Thruster's own is unbounded
+        lo, hi = -RATED_SPEED_RAD_S, RATED_SPEED_RAD_S   # the bench's drive: the V90's rated
     return ActuatorDecl(entry.name, cls.kind, device, params, place, lo, hi, entry.weight)
 
 
