@@ -143,16 +143,20 @@ def test_two_drives_on_one_soft_plc_run_at_their_own_speeds(build: Any) -> None:
     fb: dict[str, dict[str, float]] = {}
 
     def both_there() -> bool:
+        # the feedback, and each drive's own model seen through each device's share of the
+        # one emulator, read while the drives are still ticking: a pause of the test process
+        # longer than the heartbeat timeout after the last tick lets the PLC drop the link
         fb["port"] = port.read()
         fb["starboard"] = starboard.read()
+        fb["models"] = {"port": handle(port).call("shaft_speed_rad_s"),
+                        "starboard": handle(starboard).call("shaft_speed_rad_s")}
         return (abs(fb["port"]["speed_rad_s"] - 60.0) < 1.0
-                and abs(fb["starboard"]["speed_rad_s"] + 120.0) < 1.0)
+                and abs(fb["starboard"]["speed_rad_s"] + 120.0) < 1.0
+                and abs(fb["models"]["port"] - 60.0) < 1.0
+                and abs(fb["models"]["starboard"] + 120.0) < 1.0)
 
     assert until(both_there, 5.0, tick), fb
     assert fb["port"]["operation_enabled"] == fb["starboard"]["operation_enabled"] == 1.0
-    # each drive's own model, seen through each device's share of the one emulator
-    assert handle(port).call("shaft_speed_rad_s") == pytest.approx(60.0, abs=1.0)
-    assert handle(starboard).call("shaft_speed_rad_s") == pytest.approx(-120.0, abs=1.0)
     assert sorted(handle(port).call("drives")) == ["port", "starboard"]
     # each driver wrote its setpoint into its own command DB (REAL at DBD4)
     for db, speed in ((10, 60.0), (12, -120.0)):
