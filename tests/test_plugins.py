@@ -336,11 +336,14 @@ def test_a_controller_failing_on_the_bench_stops_it_safely(
                         "--duration", "3", "--no-live", "--no-figures", "--out", str(out),
                         "--set", "bench.realtime.controller_fifo_priority=0")
     assert code == 4, err
-    sentence = f"controller {name} {words}"
-    assert f"faulted: {sentence}" in err, err
-    assert "propeller safe" in err and "rudder safe" in err, err
     metrics = read_json(out / "metrics.json")
     assert metrics["status"] == "faulted"
+    # tick 100's time is its deadline: 1.000 s, later by a period per cycle the clock skipped
+    # before it (a host pause); the run ends there, so the run's count is the count before it
+    t_fault = (100 + metrics["missed_cycles"]) * 0.01
+    sentence = f"controller {name} {words.replace('(t = 1.000 s)', f'(t = {t_fault:.3f} s)')}"
+    assert f"faulted: {sentence}" in err, err
+    assert "propeller safe" in err and "rudder safe" in err, err
     events = read_events(out / "events.jsonl")
     [fault] = [e for e in events if e["kind"] == "controller_fault"]   # as a simulation's
     assert (fault["tick"], fault["message"]) == (100, sentence)
