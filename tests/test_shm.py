@@ -130,6 +130,79 @@ def test_record_round_trip_and_sequence_counts_writes() -> None:
             assert list(out) == [4.0, 5.0, 6.0]
 
 
+def _slow_writer(name: str, cpu: int, stalled_name: str) -> None:
+    """Child on the normal scheduler, pinned to ``cpu``: begin a write (the sequence odd), say
+    so, lose the CPU for 20 ms (as a writer preempted mid-write does), then finish it."""
+    os.sched_setaffinity(0, {cpu})
+    block = SeqlockBlock.attach(name, Layout(["a"]))
+    stalled = WordBlock.attach(stalled_name, ["odd", "reader_ready"])
+    try:
+        while not stalled.u[1]:
+            time.sleep(0.001)   # the reader is pinned and at its priority
+        seq = block._seq  # noqa: SLF001 - a write held open mid-way, on purpose
+        seq[0] += 1
+        stalled.u[0] = 1
+        time.sleep(0.02)
+        seq[0] += 1
+    finally:
+        block.close()
+        stalled.close()
+
+
+def _fifo_reader(name: str, cpu: int, stalled_name: str, result_name: str) -> None:
+    """Child at SCHED_FIFO on ``cpu``: read the record once the writer is mid-write; the
+    result word: 1 read, 2 timed out, 3 SCHED_FIFO refused."""
+    result = WordBlock.attach(result_name, ["code", "waited_us"])
+    block = SeqlockBlock.attach(name, Layout(["a"]))
+    stalled = WordBlock.attach(stalled_name, ["odd", "reader_ready"])
+    try:
+        os.sched_setaffinity(0, {cpu})
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        except PermissionError:
+            result.u[0] = 3
+            return
+        stalled.u[1] = 1
+        while not stalled.u[0]:
+            time.sleep(0.0005)   # until the writer holds the record odd
+        start = time.monotonic()
+        try:
+            block.read_into(array("d", [0.0]), timeout_s=0.5)
+            result.u[0] = 1
+        except TimeoutError:
+            result.u[0] = 2
+        result.u[1] = int((time.monotonic() - start) * 1e6)
+    finally:
+        block.close()
+        stalled.close()
+        result.close()
+
+
+@pytest.mark.realtime   # a wait measured against a timeout
+@pytest.mark.timeout(60)
+def test_a_fifo_reader_lets_a_lower_priority_writer_on_its_cpu_finish() -> None:
+    cpu = max(os.sched_getaffinity(0))
+    ctx = mp.get_context("spawn")
+    with SeqlockBlock.create(Layout(["a"])) as block, \
+            WordBlock.create(["odd", "reader_ready"]) as stalled, \
+            WordBlock.create(["code", "waited_us"]) as result:
+        writer = ctx.Process(target=_slow_writer, args=(block.name, cpu, stalled.name))
+        reader = ctx.Process(target=_fifo_reader,
+                             args=(block.name, cpu, stalled.name, result.name))
+        writer.start()
+        reader.start()
+        reader.join(30)
+        if result.u[0] == 3:
+            stalled.u[1] = stalled.u[0] = 1
+        writer.join(30)
+        if result.u[0] == 3:
+            pytest.skip("SCHED_FIFO is refused to this user")
+        # the reader spun, then slept: the writer got the CPU and finished within its 20 ms
+        assert result.u[0] == 1, f"timed out after {result.u[1]} us"
+        assert result.u[1] < 300_000, result.u[1]
+        assert block.sequence == 2
+
+
 def test_a_writer_dead_mid_write_is_a_timeout_not_a_hang() -> None:
     layout = Layout(["a"])
     with SeqlockBlock.create(layout) as block:

@@ -21,7 +21,6 @@ by name and only ``close()``.
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 from array import array
 from collections.abc import Sequence
@@ -31,6 +30,9 @@ from typing import Self
 from hil.tick import Layout
 
 _WORD = 8
+RETRY_SLEEP_S = 50e-6
+"""How long a seqlock reader sleeps after each burst of 256 tries that found the record
+mid-write [s]: a write takes microseconds, so only a writer that lost its CPU is waited for."""
 _CACHE_LINE = 64
 
 
@@ -136,8 +138,13 @@ class SeqlockBlock(_Block):
     def read_into(self, out: array[float], timeout_s: float = 0.5) -> int:
         """Copy a consistent record into ``out`` (an ``array('d')`` of the layout's length);
         return the sequence it was read at (0: never written). Retries while the writer is
-        mid-write, yielding the CPU after a while; raises TimeoutError after ``timeout_s``
-        [s] without a consistent copy (the writer died mid-write)."""
+        mid-write, sleeping :data:`RETRY_SLEEP_S` between bursts of tries; raises TimeoutError
+        after ``timeout_s`` [s] without a consistent copy (the writer died mid-write).
+
+        A sleep, not ``sched_yield``: a SCHED_FIFO reader that preempted a writer of a lower
+        priority (or of the normal scheduler) on the writer's CPU would yield only to tasks
+        of its own priority, and spin out its timeout while the writer never got the CPU to
+        finish its write."""
         seq, data, dest = self._seq, self._data, memoryview(out)
         deadline = 0.0
         tries = 0
@@ -155,7 +162,7 @@ class SeqlockBlock(_Block):
                         deadline = now + timeout_s
                     elif now > deadline:
                         break
-                    os.sched_yield()
+                    time.sleep(RETRY_SLEEP_S)
         finally:
             dest.release()
         raise TimeoutError(f"shared block {self.name}: no consistent read in {timeout_s:g} s")
