@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from drivers import registry
+from hil.bench.child import start_fork_server
 
 LEAK_GRACE_S = 2.0
 """How long a test's resources may take to wind down after it returns [s]."""
@@ -33,12 +34,23 @@ def _fd_target(fd: int) -> str:
         return "?"
 
 
-def _children() -> set[int]:
+def _children_of(pid: int) -> set[int]:
     try:
-        with open(f"/proc/{os.getpid()}/task/{os.getpid()}/children") as f:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
             return {int(p) for p in f.read().split()}
     except OSError:
         return set()
+
+
+def _children() -> set[int]:
+    """This process's descendants: the bench's children are the fork server's."""
+    found: set[int] = set()
+    todo = [os.getpid()]
+    while todo:
+        kids = _children_of(todo.pop()) - found
+        found |= kids
+        todo.extend(kids)
+    return found
 
 
 def _leaks(threads0: set[threading.Thread], fds0: set[int], kids0: set[int]
@@ -188,3 +200,6 @@ def pytest_configure(config: pytest.Config) -> None:
     # multiprocessing's resource tracker is a process-wide helper started on first use of
     # shared memory or spawn; start it before any test so it is not counted as a leak
     resource_tracker.ensure_running()
+    # and the fork server that the bench's children are forked from (it lives as long as
+    # this process, as in any program that starts runs: not a leak of the first bench test)
+    start_fork_server()

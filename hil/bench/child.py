@@ -1,11 +1,41 @@
-"""What every bench child process (plant, controller) does first."""
+"""What every bench child process (plant, controller) does first, and how it is started."""
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import signal
+from multiprocessing import forkserver
+from multiprocessing.context import ForkServerContext
 from types import FrameType
 
 from hil.realtime.clock import die_with_parent
+
+CHILD_MODULES = ("hil.bench.forkserver_preload", "hil.bench.plant_process",
+                 "hil.bench.controller_process", "hil.cli")
+"""What the fork server imports once, before it forks any child: the children's own modules
+(and so numpy, the plant, the controllers, the drivers), so that a child starts in tens of
+milliseconds instead of an interpreter's start and its imports; and ``hil.cli``, which a child
+of the ``hil`` command imports again when multiprocessing re-runs that script in it. The
+first one makes the server's children start with Ctrl-C ignored (see
+:mod:`hil.bench.forkserver_preload`)."""
+
+
+def child_context() -> ForkServerContext:
+    """The start method of the bench's children: multiprocessing's fork server, with
+    :data:`CHILD_MODULES` preloaded. Forked from the server (a single-threaded process that
+    holds nothing of the run), never from the supervisor with its threads; one server per
+    process that starts runs, started with the first run (or by :func:`start_fork_server`)
+    and ending with that process."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(CHILD_MODULES))
+    return ctx
+
+
+def start_fork_server() -> None:
+    """Start the fork server now rather than with the first run (a process that counts its
+    children, as the test suite does, sees it from the start)."""
+    child_context()
+    forkserver.ensure_running()
 
 
 def enter_child(supervisor_pid: int) -> list[int] | None:

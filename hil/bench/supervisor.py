@@ -17,7 +17,6 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import os
-import signal
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -26,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hil.bench.child import child_context
 from hil.bench.controller_process import controller_main
 from hil.bench.layout import (
     WORDS,
@@ -243,15 +243,10 @@ class Supervisor:
 
     def _spawn(self, name: str, target: Callable[..., None], job: BenchJob,
                procs: dict[str, mp.process.BaseProcess], conns: dict[str, Connection]) -> None:
-        ctx = mp.get_context("spawn")
+        ctx = child_context()   # forked by a server that ignores Ctrl-C for its children
         parent, child = ctx.Pipe(duplex=False)
         process = ctx.Process(target=target, args=(job, child), name=f"hil-{name}")
-        # the child starts with SIGINT ignored: a Ctrl-C during its start-up cannot kill it
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-        try:
-            process.start()
-        finally:
-            signal.signal(signal.SIGINT, previous)
+        process.start()
         child.close()
         procs[name], conns[name] = process, parent
         self._pids[name] = process.pid or 0

@@ -19,6 +19,8 @@ import ctypes
 import ctypes.util
 import math
 import os
+import select
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -210,11 +212,50 @@ def fifo_for_process(pid: int, priority: int, who: str) -> list[str]:
 
 def die_with_parent(signal_number: int, parent_pid: int) -> bool:
     """Ask the kernel to send ``signal_number`` to this process when its parent dies
-    (PR_SET_PDEATHSIG). Returns False if the parent is already gone."""
+    (PR_SET_PDEATHSIG). Returns False if the parent is already gone.
+
+    ``parent_pid`` is the process that started this one: its parent, or the parent of its
+    parent when a fork server of ``parent_pid``'s forked it. That server outlives
+    ``parent_pid`` for as long as a process it forked is alive (each holds its end of the
+    server's liveness pipe), so there a thread of this process waits on ``parent_pid`` itself
+    (a pidfd) and sends the signal when it ends."""
     libc = _libc()
     if libc is not None:
         libc.prctl(_PR_SET_PDEATHSIG, signal_number, 0, 0, 0)
-    return os.getppid() == parent_pid
+    parent = os.getppid()
+    if parent == parent_pid:
+        return True
+    try:   # opened before the check below: then the pid cannot be another process's
+        pidfd = os.pidfd_open(parent_pid)
+    except ProcessLookupError:
+        return False
+    if _parent_of(parent) != parent_pid:
+        os.close(pidfd)
+        return False
+    threading.Thread(target=_signal_when_gone, args=(pidfd, signal_number),
+                     name="hil-parent-watch", daemon=True).start()
+    return True
+
+
+def _signal_when_gone(pidfd: int, signal_number: int) -> None:
+    """Block until the process of ``pidfd`` ends, then send ``signal_number`` to this one."""
+    poller = select.poll()
+    poller.register(pidfd, select.POLLIN)
+    while not poller.poll():
+        pass
+    os.close(pidfd)
+    os.kill(os.getpid(), signal_number)
+
+
+def _parent_of(pid: int) -> int | None:
+    """The parent of process ``pid`` (from /proc), None when it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            stat = f.read()
+    except OSError:
+        return None
+    # "pid (comm) state ppid ...": comm may hold spaces and parentheses, so split after it
+    return int(stat[stat.rindex(b")") + 2:].split()[1])
 
 
 def percentile(sorted_values: list[float], q: float) -> float | None:
