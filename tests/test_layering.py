@@ -324,7 +324,12 @@ FUNCTION_IMPORTS: dict[str, tuple[str, frozenset[str]]] = {
     "hil/cli/check.py": (_COMMAND, frozenset({"hil.bench.actuation", "controller.allocators"})),
     "hil/cli/report.py": (_COMMAND, frozenset({"hil.bench.rebuild", "hil.data.report",
                                                "hil.sim.compare", "hil.campaign.sweep"})),
-    "hil/cli/export.py": (_COMMAND, frozenset({"hil.data.parquet_ticks"})),
+    "hil/cli/export.py": (_COMMAND, frozenset({"hil.data.parquet_ticks",
+                                               "hil.data.export_formats"})),
+    "hil/data/export_formats.py": ("npTDMS and mcap are the optional `export` extra: each "
+                                   "format's writer imports its own, so the other format and "
+                                   "the module work without it",
+                                   frozenset({"nptdms", "mcap.writer"})),
     "hil/cli/probe.py": (_COMMAND, frozenset({"hil.bench.probe"})),
     "hil/cli/sweep.py": (_COMMAND, frozenset({"hil.campaign.figures", "hil.campaign.points",
                                               "hil.campaign.summary", "hil.campaign.sweep"})),
