@@ -22,6 +22,7 @@ from packaging.requirements import Requirement
 from hil.bench.layout import row_layout
 from hil.cli import main
 from hil.config.loader import load_config, to_yaml
+from hil.data import export_formats
 from hil.data.bench_figures import LEGACY_COLUMNS
 from hil.data.parquet_ticks import ParquetTickWriter, column_meanings, read_parquet_ticks
 from hil.tick import Layout
@@ -183,7 +184,9 @@ BENCH_GROUPS = {
     "bow": ["t", "bow_speed_sp_rad_s", "bow_speed_rad_s", "bow_latency_us"]}
 
 
-def test_a_bench_run_has_a_group_and_a_channel_per_actuator(bench_run: Path) -> None:
+def test_a_bench_run_has_a_group_and_a_channel_per_actuator(
+        bench_run: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(export_formats, "MESSAGE_BLOCK", 64)   # blocks of 64, the last short
     export(bench_run, "--tdms", "--mcap", "--csv")
     names = list(read_parquet_ticks(bench_run / "ticks.parquet")[0])
     vehicle = [n for n in names if n == "t" or all(n not in g for g in BENCH_GROUPS.values())]

@@ -235,24 +235,29 @@ def _text(value: str) -> pa.Scalar:
     return pa.scalar(value, pa.large_string())
 
 
+MESSAGE_BLOCK = 16384
+"""Ticks whose messages are made at once (bounds the memory: ~0.7 kB per tick of 39 columns)."""
+
+
 def messages(table: RunTable, names: tuple[str, ...]) -> Iterator[bytes]:
     """One JSON message of the columns ``names`` per tick, in order: ``{"t":0.01,...}``, each
     value the shortest text that reads back as the same float64 (Arrow's cast to string,
     vectorised: ``repr`` per value costs ~5 s for 200,000 ticks of 39 columns), a value that
     is not finite (NaN: a tick did not have it) ``null``."""
-    parts: list[Any] = []
-    for i, name in enumerate(names):
-        values = pa.array(table.columns[name], pa.float64())
-        text = pc.if_else(pc.is_finite(values), pc.cast(values, pa.large_string()),
-                          _text("null"))
-        parts += [_text(("{" if i == 0 else ",") + json.dumps(name) + ":"), text]
-    joined = pc.binary_join_element_wise(*parts, _text("}"), _text(""))
-    if isinstance(joined, pa.ChunkedArray):
-        joined = joined.combine_chunks()
-    offsets = np.frombuffer(joined.buffers()[1], np.int64)[joined.offset:]
-    data = memoryview(joined.buffers()[2] or b"")
-    for start, end in zip(offsets[:-1].tolist(), offsets[1:].tolist(), strict=True):
-        yield bytes(data[start:end])
+    keys = [_text(("{" if i == 0 else ",") + json.dumps(name) + ":")
+            for i, name in enumerate(names)]
+    for first in range(0, table.ticks, MESSAGE_BLOCK):
+        parts: list[Any] = []
+        for key, name in zip(keys, names, strict=True):
+            values = pa.array(table.columns[name][first:first + MESSAGE_BLOCK], pa.float64())
+            parts += [key, pc.if_else(pc.is_finite(values),
+                                      pc.cast(values, pa.large_string()), _text("null"))]
+        joined = pc.binary_join_element_wise(*parts, _text("}"), _text(""))
+        offsets = np.frombuffer(joined.buffers()[1], np.int64)[
+            joined.offset:joined.offset + len(joined) + 1].tolist()
+        data = memoryview(joined.buffers()[2] or b"")
+        for start, end in zip(offsets[:-1], offsets[1:], strict=True):
+            yield bytes(data[start:end])
 
 
 def log_times_ns(t: np.ndarray) -> list[int]:
