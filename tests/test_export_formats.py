@@ -281,3 +281,27 @@ def test_the_test_extra_includes_the_export_extra() -> None:
     export_extra = {str(Requirement(r)) for r in extras["export"]}
     assert {"npTDMS", "mcap"} == {Requirement(r).name for r in extras["export"]}
     assert export_extra <= {str(Requirement(r)) for r in extras["test"]}
+
+
+def test_a_run_stopped_before_its_first_tick_exports_empty_channels(tmp_path: Path) -> None:
+    writer = ParquetTickWriter(tmp_path / "ticks.parquet", ["tick", "t", "x"],
+                               {"tick": "1", "t": "s", "x": "m"})
+    writer.close("interrupted")
+    export(tmp_path, "--tdms", "--mcap")
+    tdms = read_tdms(tmp_path)
+    assert [(c.name, len(c[:])) for c in tdms["vehicle"].channels()] == [
+        ("tick", 0), ("t", 0), ("x", 0)]
+    assert tdms.properties["hil.status"] == "interrupted" and tdms.properties["ticks"] == 0
+    messages, _, metadata = read_mcap(tmp_path)
+    assert messages == {} and metadata["hil"]["hil.status"] == "interrupted"
+
+
+def test_a_device_that_drives_no_actuator_in_the_table_has_its_own_group() -> None:
+    names = ["tick", "t", "x", "rudder_angle_sp_rad", "rudder_angle_rad", "rudder_latency_us",
+             "plc_latency_us", "lateness_us"]
+    found = export_formats.groups(names)
+    assert [(g.topic, g.columns, g.device) for g in found] == [
+        ("/vehicle", ("tick", "t", "x", "lateness_us"), None),
+        ("/actuators/rudder", ("t", "rudder_angle_sp_rad", "rudder_angle_rad",
+                               "rudder_latency_us"), "rudder"),
+        ("/devices/plc", ("t", "plc_latency_us"), "plc")]
