@@ -1,5 +1,6 @@
 """Real-time benchmark of the bench: ``hil run bench_configs/v90_sm150.yaml`` on the emulators,
-both devices exchanged every tick, at 100 Hz and 500 Hz (60 s each by default), then each of the
+both devices exchanged every tick, at 100 Hz, 500 Hz and 1 kHz (60 s each by default; at 1 kHz the
+settings of ``bench_configs/v90_sm150_1khz.yaml``), then each of the
 other shipped actuator sets (``--sets``: the twin thrusters, the propeller + rudder + tunnel
 thruster) at 100 Hz with the witness on: overruns, lateness and each device's latency.
 
@@ -17,7 +18,7 @@ twice, with the witness and without it (``--witness on|off|both``), and prints w
 witness costs the controller: the lateness p50 and p99 with it against without it, measured
 in the same sitting (issue 18: no worse than 5 % apart).
 
-    python benchmarks/bench_rt.py [--duration 60] [--rates 100 500] [--witness both]
+    python benchmarks/bench_rt.py [--duration 60] [--rates 100 500 1000] [--witness both]
                                   [--sets v90x2_s7.yaml v90_sm150_tunnel.yaml]
 """
 
@@ -31,6 +32,9 @@ import tempfile
 import textwrap
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "bench_configs" / "v90_sm150.yaml"
@@ -76,13 +80,35 @@ def bench_run(rate_hz: float, seconds: float, out: Path, witness: bool,
             "--set", f"bench.host_pause_witness={str(witness).lower()}"]
     if rate_hz > 200:
         sets += ["--set", "devices.rudder.emulator.baud=1000000"]
+    if rate_hz > 500:   # a plant step per control tick at least
+        sets += ["--set", f"bench.plant_rate_hz={rate_hz:g}"]
     command = [HIL, "run", str(config), "--duration", f"{seconds:g}", "--no-live",
                "--no-figures", "--out", str(out), *sets]
     done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
     metrics: dict[str, Any] = json.loads((out / "metrics.json").read_text())
     metrics["exit_code"] = done.returncode
     metrics["stderr"] = done.stderr.strip()
+    metrics["exchange"] = exchange_times(out, list(metrics["devices"]))
     return metrics
+
+
+def exchange_times(out: Path, devices: list[str]) -> dict[str, float] | None:
+    """The tick's exchange time (``exchange_us``: every device, first request to last reply)
+    p50 and p99 [us], and its median ratio to the slower device's latency on the same tick
+    and to the sum of the devices' latencies (1.0 and below: overlapped; sequential would be
+    the sum); None for a run without the column or with no exchanged tick."""
+    table = pq.read_table(out / "ticks.parquet")
+    if "exchange_us" not in table.column_names:
+        return None
+    exchange = table.column("exchange_us").to_numpy()
+    latencies = np.vstack([table.column(f"{d}_latency_us").to_numpy() for d in devices])
+    every = np.isfinite(exchange) & np.all(np.isfinite(latencies), axis=0)
+    if not every.any():
+        return None
+    exchange, latencies = exchange[every], latencies[:, every]
+    return {"p50_us": float(np.median(exchange)), "p99_us": float(np.percentile(exchange, 99)),
+            "to_slower": float(np.median(exchange / latencies.max(axis=0))),
+            "to_sum": float(np.median(exchange / latencies.sum(axis=0)))}
 
 
 def _f(value: Any, spec: str = ".1f") -> str:
@@ -116,6 +142,11 @@ def report(rate_hz: float, m: dict[str, Any], bare: dict[str, Any], witness: boo
         print(f"device {name:<12} latency p50 {_f(d['latency_p50_us'])} us  "
               f"p99 {_f(d['latency_p99_us'])} us  requests {d['requests']}  "
               f"errors {d['errors']}  retries {d['retries']}  reconnects {d['reconnects']}")
+    x = m.get("exchange")
+    if x:
+        print(f"tick's exchange     p50 {x['p50_us']:.1f} us  p99 {x['p99_us']:.1f} us  "
+              f"median ratio to the slower device {x['to_slower']:.3f}, to their sum "
+              f"{x['to_sum']:.3f} (ticks on which every device was exchanged)")
     cpu = "  ".join(f"{name} {pct:.1f} %" for name, pct in sorted(m["cpu_percent"].items()))
     print(f"CPU (of one core)   {cpu}")
     for notice in m.get("notices", []):
@@ -125,7 +156,7 @@ def report(rate_hz: float, m: dict[str, Any], bare: dict[str, Any], witness: boo
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=60.0, help="seconds per run")
-    parser.add_argument("--rates", type=float, nargs="+", default=[100.0, 500.0])
+    parser.add_argument("--rates", type=float, nargs="+", default=[100.0, 500.0, 1000.0])
     parser.add_argument("--bare-s", type=float, default=10.0, help="seconds of the bare loop")
     parser.add_argument("--witness", choices=("on", "off", "both"), default="both",
                         help="run with hil run's host-pause witness, without, or both")

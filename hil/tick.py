@@ -163,6 +163,10 @@ tell by it that the true state's errors must be recomputed
 
 LATENESS = "lateness_us"
 """How late the tick woke after its deadline [us]."""
+EXCHANGE = "exchange_us"
+"""How long the tick's device exchanges took together, from the first request sent to the
+last reply taken [us] (NaN on a tick that exchanged with no device): against each device's
+latency it shows whether they overlapped."""
 SWAY = "tau_v"
 """The sway force the plant applied [N] (actuators with a sideways component: a tunnel
 thruster, an angled thruster)."""
@@ -317,10 +321,11 @@ def bench_row(device_names: Sequence[str], bench: Sequence[Field],
     """One tick of a bench run: the simulation's fields (with the measured state when the
     sensors are ``measured``, and the controller's ``diagnostics``), the ``bench`` fields
     (:func:`bench_fields`: the actuators' setpoints and feedback, lateness) and each device's
-    exchange latency (kept)."""
+    exchange latency and the tick's exchange time (:data:`EXCHANGE`), kept."""
     latencies = tuple(Field(device_latency_column(name), "us", kept=True)
                       for name in device_names)
-    return sim_layout(diagnostics, measured) + Layout((*bench, *latencies))
+    return sim_layout(diagnostics, measured) + Layout((*bench, *latencies,
+                                                       Field(EXCHANGE, "us", kept=True)))
 
 
 def reserved_columns(bench: Sequence[Field] = ()) -> frozenset[str]:
@@ -328,7 +333,7 @@ def reserved_columns(bench: Sequence[Field] = ()) -> frozenset[str]:
     (with the measured state, :data:`SWAY`, :data:`LATENESS`) and the ``bench`` fields given:
     no controller's diagnostic may take one (a bench whose actuator's column a diagnostic
     takes is refused when its row is laid out)."""
-    return frozenset(MEASURED_ROW.names + (SWAY, LATENESS) + _names(bench))
+    return frozenset(MEASURED_ROW.names + (SWAY, LATENESS, EXCHANGE) + _names(bench))
 
 
 # -- the packers, generated from a layout ---------------------------------------------------
@@ -569,13 +574,16 @@ class BenchRow:
                         for name in device_names}
         """Place of each device's latency [us] in :attr:`values` (NaN on a tick it was not
         exchanged: its exchange's step writes it every tick)."""
+        self.exchange = self.layout.index[EXCHANGE]
+        """Place of the tick's exchange time [us] in :attr:`values` (the exchange step writes
+        it every tick)."""
         self.vehicle = STATE.getter(VEHICLE)
         """``vehicle(record)``: the true vehicle state of a :data:`STATE` record, as a
         tuple."""
         self.sensed = STATE.getter(MEASURED)
         """``sensed(record)``: the measured vehicle state of a :data:`STATE` record, as a
         tuple (what the controller steers on)."""
-        written = Layout(self.layout.fields[:len(self.layout) - len(device_names)])
+        written = Layout(self.layout.fields[:len(self.layout) - len(device_names) - 1])
         outputs = frozenset((*OUTPUT_FIELDS, *(d[0] for d in diagnostics)))
         taken = frozenset((*STATE.names, *outputs, *(a.setpoint for a in actuators),
                            *(a.feedback for a in actuators)))
@@ -591,5 +599,6 @@ class BenchRow:
         per other ``bench`` field, by its name): fill the row from the plant's ``record``
         (:data:`STATE`), the controller's ``out``, the actuators' ``setpoints`` and
         ``feedback`` (sequences in declaration order, their units) and the bench's values (us,
-        ...); the latencies stay as the exchanges set them (:attr:`latency`). Returns
+        ...); the latencies and the exchange time stay as the exchanges set them
+        (:attr:`latency`, :attr:`exchange`). Returns
         :attr:`values`."""

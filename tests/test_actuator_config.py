@@ -47,9 +47,10 @@ def test_a_list_declares_each_actuator_its_device_place_physics_and_limits() -> 
         ("port", "port", "speed_rad_s"), ("starboard", "stbd_drive", "speed_rad_s")]
     assert feedback_layout(config).names == ("port_speed_rad_s", "starboard_speed_rad_s")
     layout = row_layout(config)
-    assert layout.names[-7:] == (
+    assert layout.names[-8:] == (
         "port_speed_sp_rad_s", "port_speed_rad_s", "starboard_speed_sp_rad_s",
-        "starboard_speed_rad_s", "lateness_us", "port_latency_us", "stbd_drive_latency_us")
+        "starboard_speed_rad_s", "lateness_us", "port_latency_us", "stbd_drive_latency_us",
+        "exchange_us")
     assert "tau_v" not in layout.names  # two thrusters ahead: no sway force to record
 
 

@@ -58,7 +58,7 @@ def test_a_set_declared_only_in_a_config_runs_with_its_columns_forces_and_metric
     assert names[names.index("tau_v"):] == [
         "tau_v", "port_speed_sp_rad_s", "port_speed_rad_s", "starboard_speed_sp_rad_s",
         "starboard_speed_rad_s", "fin_command_sp", "fin_command", "lateness_us",
-        "port_latency_us", "starboard_latency_us", "fin_servo_latency_us"]
+        "port_latency_us", "starboard_latency_us", "fin_servo_latency_us", "exchange_us"]
     assert units["port_speed_rad_s"] == "rad/s" and units["fin_command"] == "1"
     assert units["tau_v"] == "N"
     built = actuator_set(config)

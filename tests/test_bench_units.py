@@ -191,7 +191,8 @@ def test_the_tick_table_adds_setpoints_actuals_lateness_and_latencies() -> None:
     assert layout.units["propeller_speed_rad_s"] == "rad/s"
     assert columns[len(TICK_COLUMNS):] == (
         "propeller_speed_sp_rad_s", "propeller_speed_rad_s", "rudder_angle_sp_rad",
-        "rudder_angle_rad", "lateness_us", "propeller_latency_us", "rudder_latency_us")
+        "rudder_angle_rad", "lateness_us", "propeller_latency_us", "rudder_latency_us",
+        "exchange_us")
     # a set with a sideways force records the sway force the plant applied first
     sway = bench_row(["bow"], bench_fields(paper[:1], sway=True))
     assert sway.names[len(TICK_COLUMNS):len(TICK_COLUMNS) + 1] == ("tau_v",)

@@ -141,13 +141,14 @@ def test_the_bench_row_takes_the_applied_forces_from_the_plant_and_its_own_field
     assert tuple(f.name for f in BENCH) == BENCH_FIELDS
     assert row.layout == bench_row(devices, BENCH, DIAGNOSTICS)
     assert row.layout.names == SIM_ROW.names + ("d_u_hat", "chi_r") + BENCH_FIELDS + tuple(
-        device_latency_column(n) for n in devices)
+        device_latency_column(n) for n in devices) + ("exchange_us",)
     assert BenchRow(devices, PAPER).layout.names == SIM_ROW.names + BENCH_FIELDS + tuple(
-        device_latency_column(n) for n in devices)
+        device_latency_column(n) for n in devices) + ("exchange_us",)
     record = array("d", [100.0 + i for i in range(len(STATE))])
     out = _output()
     row.values[row.latency["propeller"]] = math.nan  # what the exchange steps write
     row.values[row.latency["rudder"]] = 812.0
+    row.values[row.exchange] = 640.0
     bench = dict(zip(BENCH_FIELDS, (11.0, 12.0, 13.0, 14.0, 15.0), strict=True))
     values = row.write(3, 0.03, record, out, (11.0, 13.0), array("d", (12.0, 14.0)), 15.0)
     got = {name: values[i] for name, i in row.layout.index.items()}
@@ -159,6 +160,7 @@ def test_the_bench_row_takes_the_applied_forces_from_the_plant_and_its_own_field
     assert (got["tick"], got["t"]) == (3.0, 0.03)
     assert {n: got[n] for n in BENCH_FIELDS} == bench
     assert math.isnan(got["propeller_latency_us"]) and got["rudder_latency_us"] == 812.0
+    assert got["exchange_us"] == 640.0   # the exchange step's, left as it wrote it
     assert row.vehicle(record) == tuple(state[n] for n in VEHICLE)
     assert row.sensed(record) == tuple(state[n] for n in MEASURED)
     assert not set(MEASURED) & set(row.layout.names)  # exact sensors: no measured columns
@@ -177,7 +179,7 @@ def test_with_sensors_modelled_the_bench_row_records_the_measured_state_beside_t
     row = BenchRow(devices, PAPER, DIAGNOSTICS, measured=True)
     assert row.layout == bench_row(devices, BENCH, DIAGNOSTICS, measured=True)
     assert row.layout.names == SIM_ROW.names + MEASURED + ("d_u_hat", "chi_r") + (
-        BENCH_FIELDS + tuple(device_latency_column(n) for n in devices))
+        BENCH_FIELDS + tuple(device_latency_column(n) for n in devices) + ("exchange_us",))
     assert row.layout.units["psi_meas"] == "rad" and row.layout.units["u_meas"] == "m/s"
     record = array("d", [100.0 + i for i in range(len(STATE))])
     out = _output()
@@ -249,8 +251,9 @@ def test_a_new_bench_column_is_one_field_and_every_packer_and_reader_carries_it(
     layout = row.layout
     assert layout == bench_row(devices, bench, DIAGNOSTICS, measured=True)
     assert layout.names == SIM_ROW.names + MEASURED + ("d_u_hat", "chi_r") + BENCH_FIELDS + (
-        "torque_nm",) + latencies
-    assert layout.units["torque_nm"] == "N m" and layout.kept[-3:] == ("torque_nm", *latencies)
+        "torque_nm",) + latencies + ("exchange_us",)
+    assert layout.units["torque_nm"] == "N m"
+    assert layout.kept[-4:] == ("torque_nm", *latencies, "exchange_us")
     record = array("d", [100.0 + i for i in range(len(STATE))])
     out = _output()
     row.values[row.latency["rudder"]] = 812.0
@@ -261,7 +264,8 @@ def test_a_new_bench_column_is_one_field_and_every_packer_and_reader_carries_it(
         n: _value(n) for n in GUIDANCE + DEMANDED + ("d_u_hat", "chi_r")} | dict(zip(
             (*BENCH_FIELDS, "torque_nm"), (11.0, 12.0, 13.0, 14.0, 15.0, 16.0), strict=True))
     got = {name: values[i] for name, i in layout.index.items()}
-    assert got == expected | {"propeller_latency_us": 0.0, "rudder_latency_us": 812.0}
+    assert got == expected | {"propeller_latency_us": 0.0, "rudder_latency_us": 812.0,
+                              "exchange_us": 0.0}
     # the readers: the ring to the supervisor, the tick table, the names a diagnostic may take
     with RowRing.create(len(layout), 4) as ring:
         assert ring.push(values)

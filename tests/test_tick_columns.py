@@ -97,6 +97,7 @@ BENCH_TAIL = (
     ("lateness_us", "us", "how late the tick woke"),
     ("propeller_latency_us", "us", "exchange latency of a device"),
     ("rudder_latency_us", "us", "exchange latency of a device"),
+    ("exchange_us", "us", "how long the tick's device exchanges took together"),
 )
 """The bench's columns after the simulation's (v90_sm150.yaml: its two actuators and their
 devices; each actuator's columns are its name and signal since issue 20, item 1)."""
@@ -109,13 +110,14 @@ KEPT_EXACT = ("tick", "t", "x", "y", "psi", "u", "r", "x_F", "y_F", "psi_F", "x_
               "psi_e", "e_psi", "psi_d", "u_d", "r_d", "tau_u_cmd", "tau_r_cmd", "tau_u",
               "tau_r", "d_u", "d_v", "d_r", "d_u_hat", "d_v_hat", "d_r_hat",
               "propeller_speed_sp_rad_s", "propeller_speed_rad_s", "rudder_angle_sp_rad",
-              "rudder_angle_rad", "lateness_us", "propeller_latency_us", "rudder_latency_us")
+              "rudder_angle_rad", "lateness_us", "propeller_latency_us", "rudder_latency_us",
+              "exchange_us")
 """The bench's columns kept in memory for the metrics (v90_sm150.yaml), in row order."""
 
 RESERVED = frozenset((
     "tick", "t", "x", "y", "psi", "u", "v", "r", "w", "w_dot", "x_F", "y_F", "psi_F", "kappa",
     "x_e", "y_e", "psi_e", "e_psi", "psi_d", "beta", "u_d", "r_d", "r_d_dot", "tau_u_cmd",
-    "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r", "tau_v", "lateness_us"))
+    "tau_r_cmd", "tau_u", "tau_r", "d_u", "d_v", "d_r", "tau_v", "lateness_us", "exchange_us"))
 """The names no controller's diagnostic may take (before issue 20; the measured state's are
 refused since; the actuators' columns depend on the declared set, so a clash with one is
 refused when the bench's row is laid out, and the sway force's name is reserved)."""

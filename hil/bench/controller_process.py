@@ -24,7 +24,7 @@ import os
 import time
 import traceback
 from array import array
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -35,6 +35,7 @@ from controller.contract import diagnostic_getter
 from drivers.base import Device
 from drivers.contracts import Drive
 from drivers.emulation import EmulatorProcess
+from drivers.wire import SerialLineUser
 from hil.bench.actuation import build_allocation
 from hil.bench.child import enter_child
 from hil.bench.exchange import Attempt, BackgroundExchange, attempt
@@ -181,6 +182,16 @@ def controller_main(job: BenchJob, conn: Connection) -> None:
         for block in blocks:
             block.close()
         conn.close()
+
+
+def _longest_on_the_wire(devices: Sequence[Device]) -> int:
+    """Index of the device with the longest wire time per exchange (its serial line's,
+    :class:`drivers.wire.SerialLineUser`; none for a network device), the first on a tie."""
+    seconds = []
+    for device in devices:
+        use = device.line_use() if isinstance(device, SerialLineUser) else None
+        seconds.append(0.0 if use is None else use.seconds())
+    return max(range(len(seconds)), key=lambda k: (seconds[k], -k)) if seconds else 0
 
 
 class ControlLoop:
@@ -581,19 +592,23 @@ class ControlLoop:
         self.n_ticks = max(1, int(round(job.duration_s * settings.control_rate_hz)))
         driven = [r for r in self.roles if r.device is not None and r.device in self.devices]
         parallel = settings.parallel_exchange and len(driven) > 1
+        here = _longest_on_the_wire([self.devices[r.device] for r in driven if r.device])
         self.workers: list[BackgroundExchange] = []
         plan: list[Exchange] = []
         for k, r in enumerate(driven):
             assert r.device is not None
             device = self.devices[r.device]
-            worker = BackgroundExchange(r.device, device) if parallel and k > 0 else None
+            worker = BackgroundExchange(r.device, device) if parallel and k != here else None
             if worker is not None:
                 self.workers.append(worker)
             plan.append(Exchange(r.index, r.device, device, r.signal,
                                  settings.device_divider(r.device), worker))
         self.plan: tuple[Exchange, ...] = tuple(plan)
-        """Each driven actuator's exchange, in declaration order: the first in this thread,
-        the others each in a worker of its own when ``bench.parallel_exchange``."""
+        """Each driven actuator's exchange, in declaration order: the one whose device has the
+        longest wire time per exchange (a serial line's; the first when none has one) in this
+        thread, the others each in a worker of its own when ``bench.parallel_exchange``, so
+        that the tick waits on a worker only when a faster device took longer than the
+        slowest."""
         self.last_seq, self.last_fresh, self.last_overruns = -1, 0.0, 0
         self.state_block.read_into(self.st)
         try:
@@ -678,6 +693,7 @@ class ControlLoop:
         reply_timeout = self.settings.reply_timeout_s
         plan = self.plan
         outcomes: list[Attempt | None] = [None] * len(plan)
+        started = time.perf_counter()
         for x in plan:
             if x.worker is not None and tick % x.divider == 0:
                 x.worker.submit({x.signal: setpoints[x.index]}, reply_timeout)
@@ -687,6 +703,9 @@ class ControlLoop:
         for k, x in enumerate(plan):
             if x.worker is not None and tick % x.divider == 0:
                 outcomes[k] = x.worker.wait()
+        took_us = (time.perf_counter() - started) * 1e6
+        self.row.values[self.row.exchange] = (took_us if outcomes.count(None) < len(outcomes)
+                                              else math.nan)
         return outcomes
 
     def settle_exchanges(self, outcomes: list[Attempt | None]) -> None:

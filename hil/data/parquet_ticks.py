@@ -89,6 +89,7 @@ DOCS: dict[str, str] = {
     "v_meas": "v as the sensors measured it", "r_meas": "r as the sensors measured it",
     "tau_v": "sway force the reported actuators produced",
     "lateness_us": "how late the tick woke",
+    "exchange_us": "how long the tick's device exchanges took together",
 }
 """What each column hil records itself means, whatever the controller
 (docs/run-directory.md has them with their units); a controller's declared diagnostics bring
