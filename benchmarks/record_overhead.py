@@ -1,13 +1,16 @@
 """What writing the tick table costs a faster-than-real-time run, as CSV and as Parquet.
 
 Runs the paper's scenario (shortened) with no recorder (the baseline, measured in the same run),
-with the CSV writers (``TickWriter`` in this process, ``BackgroundTickWriter`` formatting in a
-child process) and the Parquet writers (``ParquetTickWriter`` in this process,
-``BackgroundParquetWriter`` in a child), interleaved, several times each; prints ticks/s
-p50/p99 over the repeats, the cost of recording per tick, the ratio of each run's wall time to
-the baseline's and the size of the table (a child writer's start-up is in its wall time).
+with the recorder ``hil run`` uses (``SharedTickWriter``: a child writes the loop's own table
+from shared memory), with the table written once after the run (``ParquetTickWriter.
+write_block``: a campaign's point), and with the per-row writers (the CSV ``TickWriter`` in
+this process, ``BackgroundTickWriter`` formatting in a child, ``ParquetTickWriter`` in this
+process and ``BackgroundParquetWriter`` in a child, each fed one row per tick), interleaved,
+several times each; prints ticks/s p50/p99 over the repeats, the cost of recording per tick,
+the ratio of each run's wall time to the baseline's and the size of the table (a child
+writer's start-up and its finishing the file are in the wall time).
 
-    python benchmarks/record_overhead.py [--duration S] [--repeats N]
+    python benchmarks/record_overhead.py [--duration S] [--repeats N] [--only MODE,...]
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numpy as np
 from hil.config.loader import load_config
 from hil.data.parquet_ticks import BackgroundParquetWriter, ParquetTickWriter
 from hil.data.record import BackgroundTickWriter, TickWriter
+from hil.data.shared_ticks import SharedTickWriter
 from hil.sim.loop import rows_of, simulate
 from hil.sim.run import CsvRecorder
 
@@ -33,6 +37,11 @@ PAPER = Path(__file__).resolve().parents[1] / "bench_configs" / "sil_paper.yaml"
 
 ROW = rows_of(load_config(PAPER).scenario).layout
 """The paper's run's columns (the proposed controller's diagnostics included) and units."""
+
+SHARED = "SharedTickWriter"
+"""The recorder of ``hil run``, ``hil compare`` and the bench-less runs."""
+AFTER = "ParquetTickWriter.write_block"
+"""The table written in one go once the run is over (a campaign's point)."""
 
 WRITERS: dict[str, Callable[[Path], Any]] = {
     "TickWriter": lambda out: TickWriter(out / "ticks.csv", ROW.names),
@@ -53,6 +62,15 @@ def one_run(mode: str, duration_s: float, out: Path) -> tuple[float, int]:
     started = time.perf_counter()
     if mode == "none":
         simulate(scenario)
+    elif mode == SHARED:
+        planned = round(duration_s * scenario.controller.rate_hz)
+        with contextlib.closing(SharedTickWriter(out / "ticks.parquet", ROW.names, ROW.units,
+                                                 planned, stored=ROW.stored)) as shared:
+            simulate(scenario, table=shared)
+    elif mode == AFTER:
+        with contextlib.closing(ParquetTickWriter(out / "ticks.parquet", ROW.names, ROW.units,
+                                                  stored=ROW.stored)) as after:
+            after.write_block(simulate(scenario).data)
     else:
         with contextlib.closing(WRITERS[mode](out)) as writer:
             simulate(scenario, CsvRecorder(writer, rows_of(scenario)))
@@ -64,9 +82,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=20.0, help="simulated seconds")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--only", metavar="MODE,...", default="",
+                        help=f"these recorders only (besides none), of {SHARED}, {AFTER}, "
+                             + ", ".join(WRITERS))
     args = parser.parse_args()
     ticks = round(args.duration * 1000)
-    modes = ("none", *WRITERS)
+    modes = ("none", *([m for m in args.only.split(",") if m] or (SHARED, AFTER, *WRITERS)))
     walls: dict[str, list[float]] = {m: [] for m in modes}
     sizes: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -77,14 +98,14 @@ def main() -> None:
     base = np.array(walls["none"])
     print(f"{ticks} ticks of {len(ROW)} columns, {args.repeats} repeats each")
     # ticks/s at the median and at the 99th percentile of wall time (the slow end)
-    print(f"{'recorder':<25}{'ticks/s p50':>12}{'p99':>10}{'us/tick rec':>13}{'ratio p50':>11}"
+    print(f"{'recorder':<30}{'ticks/s p50':>12}{'p99':>10}{'us/tick rec':>13}{'ratio p50':>11}"
           f"{'p99':>7}{'MB':>8}{'B/tick':>8}")
     for mode in modes:
         wall = np.array(walls[mode])
         rate = ticks / wall
         ratio = wall / base
         extra_us = (np.median(wall) - np.median(base)) / ticks * 1e6
-        print(f"{mode:<25}{np.percentile(rate, 50):>12,.0f}{np.percentile(rate, 1):>10,.0f}"
+        print(f"{mode:<30}{np.percentile(rate, 50):>12,.0f}{np.percentile(rate, 1):>10,.0f}"
               f"{extra_us:>13.1f}{np.percentile(ratio, 50):>11.2f}"
               f"{np.percentile(ratio, 99):>7.2f}{sizes[mode] / 1e6:>8.2f}"
               f"{sizes[mode] / ticks:>8.0f}")

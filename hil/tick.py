@@ -48,15 +48,33 @@ if TYPE_CHECKING:
     from controller.base import ControlOutput
 
 
+STORED_TYPES = ("float64", "float32", "int64", "bool")
+"""What a field's column may be stored as in ``ticks.parquet`` (the records in memory are
+float64 whatever the column: :mod:`hil.data.parquet_ticks` casts as it writes)."""
+
+
 @dataclass(frozen=True, slots=True)
 class Field:
     """One float64 field of a tick's records: its ``name``, its SI ``unit`` (None where a
-    layout has none), and whether the bench ``kept`` its column in memory for the end-of-run
-    metrics (:attr:`Layout.kept`; every column goes to ``ticks.parquet``)."""
+    layout has none), whether the bench ``kept`` its column in memory for the end-of-run
+    metrics (:attr:`Layout.kept`; every column goes to ``ticks.parquet``), and the type its
+    column is ``stored`` as (:data:`STORED_TYPES`; float64 unless the field is a count, a flag,
+    or a reading no more precise than float32, each said in ``reason``: a stored float32 needs
+    one, as the values the metrics read must come back from the file as they were)."""
 
     name: str
     unit: str | None = None
     kept: bool = False
+    stored: str = "float64"
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        if self.stored not in STORED_TYPES:
+            raise ValueError(f"field {self.name!r}: stored as one of {STORED_TYPES}, "
+                             f"got {self.stored!r}")
+        if self.stored == "float32" and not self.reason:
+            raise ValueError(f"field {self.name!r}: a float32 column needs its reason (why "
+                             "its source is no more precise)")
 
 
 def _fields(units: Mapping[str, str], kept: Iterable[str] = ()) -> tuple[Field, ...]:
@@ -77,7 +95,7 @@ class Layout:
     """The float64 fields of a record, in order (:attr:`fields`), with their names, units and
     the index map ``index[name] -> place`` built once."""
 
-    __slots__ = ("fields", "names", "index", "units", "kept")
+    __slots__ = ("fields", "names", "index", "units", "kept", "stored")
 
     def __init__(self, fields: Iterable[Field | str],
                  units: Mapping[str, str] | None = None) -> None:
@@ -86,7 +104,8 @@ class Layout:
             missing = [f.name for f in given if f.name not in units]
             if missing:
                 raise ValueError(f"no unit for the fields {missing}")
-            given = tuple(Field(f.name, units[f.name], f.kept) for f in given)
+            given = tuple(Field(f.name, units[f.name], f.kept, f.stored, f.reason)
+                          for f in given)
         self.fields: tuple[Field, ...] = given
         self.names: tuple[str, ...] = _names(given)
         if len(set(self.names)) != len(self.names):
@@ -100,6 +119,10 @@ class Layout:
             self.units = {f.name: f.unit for f in given if f.unit is not None}
         self.kept: tuple[str, ...] = tuple(f.name for f in given if f.kept)
         """The fields the bench keeps in memory for the end-of-run metrics, in order."""
+        self.stored: dict[str, tuple[str, str]] = {
+            f.name: (f.stored, f.reason) for f in given if f.stored != "float64"}
+        """The fields whose column is not stored as float64: what each is stored as, and why
+        (:attr:`Field.stored`, :attr:`Field.reason`)."""
 
     def indices(self, names: Iterable[str]) -> tuple[int, ...]:
         """The places of ``names`` (a KeyError names an unknown field)."""
@@ -136,7 +159,8 @@ class Layout:
 
 TIME = Field("t", "s", kept=True)
 """The tick's time since the start [s]."""
-CLOCK_FIELDS = (Field("tick", "1", kept=True), TIME)
+CLOCK_FIELDS = (Field("tick", "1", kept=True, stored="int64",
+                     reason="a count: stored as an integer (delta-encoded, nearly free)"), TIME)
 """Control tick number (from 0, contiguous) and its time [s]."""
 VEHICLE_FIELDS = (Field("x", "m", kept=True), Field("y", "m", kept=True),
                   Field("psi", "rad", kept=True), Field("u", "m/s", kept=True),

@@ -342,7 +342,8 @@ FUNCTION_IMPORTS: dict[str, tuple[str, frozenset[str]]] = {
                                 "on a cluster", frozenset({"distributed"})),
     "hil/data/record.py": ("pyarrow only when a run writes a Parquet table: what imports the "
                            "recorder's names (the CLI, the bench's processes, the CSV writer's "
-                           "child) does not load it", frozenset({"hil.data.parquet_ticks"})),
+                           "child) does not load it", frozenset({"hil.data.parquet_ticks",
+                                                                 "hil.data.shared_ticks"})),
     "hil/data/rundir.py": ("the CSV writer's child imports the reader's names and starts "
                            "without numpy, yaml or pyarrow (the module's docstring)",
                            frozenset({"numpy", "yaml", "hil.data.parquet_ticks"})),

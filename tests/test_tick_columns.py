@@ -130,8 +130,13 @@ def schema_of(path: Path) -> list[tuple[str, str, str, str]]:
             for f in schema]
 
 
+INTEGERS = frozenset({"tick"})
+"""The columns stored as integers (the tick count, issue 23); every other one a double."""
+
+
 def expected(*groups: tuple[tuple[str, str, str], ...]) -> list[tuple[str, str, str, str]]:
-    return [(name, "double", unit, doc) for group in groups for name, unit, doc in group]
+    return [(name, "int64" if name in INTEGERS else "double", unit, doc)
+            for group in groups for name, unit, doc in group]
 
 
 class _ByName:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import signal
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -25,17 +24,10 @@ from hil.campaign.point_run import POINT_FILE, point_dir, read_row, run_point
 from hil.campaign.points import Point
 from hil.data.record import METRICS_FILE, write_json
 from hil.errors import HilError
+from hil.sim.run import cores
 
 OnDone = Callable[[dict[str, Any]], None]
 """Called with each point's summary row as the point finishes."""
-
-
-def cores() -> int:
-    """The cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
 
 
 def run_points(base: Mapping[str, Any], file: str, points: Sequence[Point], out_dir: Path,

@@ -1,7 +1,9 @@
 """One point of a campaign into its run directory, and the point's row of the summary.
 
 A point's directory ``OUT/points/NNNN-<key>/`` is a run directory (``config.yaml``, the tick
-table, ``events.jsonl``, ``metrics.json``) plus ``point.json``: the point's values and seed,
+table: by default every n-th tick only, at ``record.point_table_hz``, the whole table with
+``record.point_full_table``; ``events.jsonl``, ``metrics.json``, of every tick) plus
+``point.json``: the point's values and seed,
 and, written last, its ``status`` (``completed``, ``diverged`` or ``error``), ``error`` and the host
 and process that ran it. Each attempt runs in a directory of its own, renamed to the point's
 when it is done: a left-over attempt (a killed worker, Ctrl-C) did not finish, and the point
@@ -25,6 +27,7 @@ from hil.campaign.points import Point
 from hil.config import schema
 from hil.config.loader import resolve
 from hil.config.overrides import apply_override
+from hil.config.record import record_spec
 from hil.config.scenario import Scenario
 from hil.data.record import METRICS_FILE, read_json, write_json
 from hil.errors import HilError
@@ -92,7 +95,9 @@ def run_point(base: Mapping[str, Any], file: str, point: Point, out_dir: str) ->
     status, error = COMPLETED, ""
     try:
         config = resolve(point_config_data(base, point), file)
-        result = run_to_dir(config, where, background=False)  # a killed point reruns
+        every = record_spec(config.sections).every(config.scenario.controller.rate_hz)
+        result = run_to_dir(config, where, background=False,  # a killed point reruns
+                            every=every)
         if result.status == DIVERGED:
             status = DIVERGED
             error = (f"the state stopped being finite at t = "

@@ -20,6 +20,20 @@ class RecordSpec:
         "doc": "also write ticks.csv when the run ends, beside ticks.parquet (the table hil "
                "export RUN_DIR writes; a killed run has none until that export)",
         "unit": ""})
+    point_full_table: bool = field(default=False, metadata={
+        "doc": "a campaign's point (hil sweep) records its whole tick table; false: the table "
+               "at point_table_hz only (its metrics are of every tick all the same)",
+        "unit": ""})
+    point_table_hz: float = field(default=50.0, metadata={
+        "doc": "the rate a campaign's point records its tick table at, when not the whole "
+               "table: every n-th tick, n = controller.rate_hz / point_table_hz rounded (at "
+               "least 1)", "unit": "Hz", "min": 1e-6})
+
+    def every(self, rate_hz: float) -> int:
+        """Which ticks a campaign's point at ``rate_hz`` [Hz] records: every n-th."""
+        if self.point_full_table:
+            return 1
+        return max(1, round(rate_hz / self.point_table_hz))
 
 
 def record_spec(sections: Mapping[str, Any]) -> RecordSpec:

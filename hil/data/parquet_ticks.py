@@ -48,14 +48,41 @@ TICKS_CSV = "ticks.csv"
 FLUSH_INTERVAL_S = 0.25
 """Longest wall time between two row groups (and two sends to the child) [s]."""
 
-WRITER_OPTIONS: dict[str, object] = {
-    "compression": "lz4", "use_dictionary": False, "use_byte_stream_split": True}
-"""How the columns are encoded: byte-stream split (each float's bytes grouped by position,
-which compresses where a signal varies slowly) and LZ4: ~200 bytes per tick of the simulation's
-39 columns (312 raw, ~580 as CSV) at ~1.5 us per tick."""
+COMPRESSION = "zstd"
+"""The columns' compression, after their encoding (:func:`writer_options`)."""
+
+ENCODINGS = {"float64": "BYTE_STREAM_SPLIT", "float32": "BYTE_STREAM_SPLIT",
+             "int64": "DELTA_BINARY_PACKED", "bool": "RLE"}
+"""Each stored type's Parquet encoding, with no dictionary: byte-stream split for floats
+(each value's bytes grouped by place, so the sign, exponent and high mantissa bytes of a
+signal compress), deltas for integers (a tick count costs nothing), runs for flags."""
+
+STORED_KEY = b"stored"
+"""A field's metadata key for why its column is stored as it is, when not as float64
+(:attr:`hil.tick.Field.reason`)."""
+
+ARROW_TYPES = {"float64": pa.float64(), "float32": pa.float32(), "int64": pa.int64(),
+               "bool": pa.bool_()}
+
+Stored = Mapping[str, tuple[str, str]]
+"""The columns not stored as float64: what each is stored as and why
+(:attr:`hil.tick.Layout.stored`)."""
+
+
+def writer_options(table_schema: pa.Schema) -> dict[str, object]:
+    """The :class:`pyarrow.parquet.ParquetWriter` options of a tick table: each column in
+    its type's encoding (:data:`ENCODINGS`), no dictionary, :data:`COMPRESSION`."""
+    names = {str(t): name for name, t in ARROW_TYPES.items()}
+    return {"compression": COMPRESSION, "use_dictionary": False,
+            "column_encoding": {f.name: ENCODINGS[names.get(str(f.type), "float64")]
+                                for f in table_schema}}
+
 
 CONFIG_KEY = "hil.config"
 STATUS_KEY = "hil.status"
+EVERY_KEY = "hil.every"
+"""The file's metadata key for the decimation of a table that keeps every n-th tick only (a
+campaign's point by default: ``campaign.full_table``); absent in a full table."""
 UNFINISHED = "unfinished"
 """The status of a table whose run never closed it (its process was killed)."""
 
@@ -98,18 +125,22 @@ their own (:class:`controller.contract.Diagnostic`, the ``docs`` of :func:`schem
 
 def schema(columns: Sequence[str], units: Mapping[str, str],
            metadata: Mapping[str, str] | None = None,
-           docs: Mapping[str, str] | None = None) -> pa.Schema:
-    """The float64 schema of a tick table: each field with its ``unit`` and ``doc`` (from
-    ``docs``, the controller's declared diagnostics', then :data:`DOCS` and the actuators'
-    columns)."""
+           docs: Mapping[str, str] | None = None, stored: Stored | None = None) -> pa.Schema:
+    """The schema of a tick table: each field float64 unless ``stored`` says otherwise (then
+    with the reason at :data:`STORED_KEY`), with its ``unit`` and ``doc`` (from ``docs``, the
+    controller's declared diagnostics', then :data:`DOCS` and the actuators' columns)."""
+    stored = stored or {}
     docs = {**DOCS, **(docs or {})}
     for pair in actuators_in(columns):
         docs[pair.setpoint] = f"{pair.label} setpoint sent to the device of {pair.actuator}"
         docs[pair.feedback] = f"{pair.label} the device of {pair.actuator} reported"
-    fields = [pa.field(name, pa.float64(), metadata={
+    fields = [pa.field(name, ARROW_TYPES[stored[name][0]] if name in stored else pa.float64(),
+                       metadata={
         "unit": units.get(name, ""),
         "doc": docs.get(name, "exchange latency of a device" if name.endswith("_latency_us")
-                        else "")}) for name in columns]
+                        else ""),
+        **({STORED_KEY.decode(): stored[name][1]} if name in stored else {})})
+              for name in columns]
     return pa.schema(fields, metadata=dict(metadata or {}))
 
 
@@ -133,11 +164,13 @@ class ParquetTickWriter:
     column order); a row group goes to the file every ``flush_interval_s`` [s] of wall time, on
     :meth:`flush` and on :meth:`close`, which writes the footer with the run's ``status``.
     ``docs``: the meaning of columns :data:`DOCS` does not know (a controller's
-    diagnostics)."""
+    diagnostics); ``stored``: the columns not stored as float64 (:attr:`hil.tick.Layout.stored`);
+    ``every``: the table keeps every n-th tick only (:data:`EVERY_KEY`)."""
 
     def __init__(self, path: str | Path, columns: Sequence[str], units: Mapping[str, str],
                  config_yaml: str = "", flush_interval_s: float = FLUSH_INTERVAL_S,
-                 docs: Mapping[str, str] | None = None) -> None:
+                 docs: Mapping[str, str] | None = None, stored: Stored | None = None,
+                 every: int = 1) -> None:
         self.path = Path(path)
         self.columns = tuple(columns)
         if not self.columns or len(set(self.columns)) != len(self.columns):
@@ -145,10 +178,11 @@ class ParquetTickWriter:
         self.flush_interval_s = flush_interval_s
         self.rows_written = 0
         self._width = len(self.columns)
-        self._schema = schema(self.columns, units, docs=docs)
+        self._schema = schema(self.columns, units, docs=docs, stored=stored)
         self._config = config_yaml
+        self._every = every
         self._writer: pq.ParquetWriter | None = pq.ParquetWriter(
-            self.path, self._schema, **WRITER_OPTIONS)
+            self.path, self._schema, **writer_options(self._schema))
         self._buffer = array("d")
         self._rows = 0
         self._last_flush = time.monotonic()
@@ -174,16 +208,28 @@ class ParquetTickWriter:
         if time.monotonic() - self._last_flush >= self.flush_interval_s:
             self.flush()
 
+    def write_block(self, values: np.ndarray) -> None:
+        """Write the rows ``values`` (float64, one row per tick in column order) as one row
+        group, each column cast to its stored type."""
+        if self._writer is None:
+            raise ValueError(f"the tick table {self.path} is closed")
+        if values.ndim != 2 or values.shape[1] != self._width:
+            raise ValueError(f"a block of {values.shape} for {self._width} columns")
+        if not len(values):
+            return
+        arrays = [pa.array(values[:, i].astype(field.type.to_pandas_dtype(), copy=False))
+                  for i, field in enumerate(self._schema)]
+        self._writer.write_table(pa.Table.from_arrays(arrays, schema=self._schema),
+                                 row_group_size=len(values))
+        self.rows_written += len(values)
+
     def flush(self) -> None:
         """Write the buffered rows as one row group."""
         if self._writer is None:
             return
         if self._buffer:
-            values = np.frombuffer(self._buffer, dtype=np.float64).reshape(-1, self._width)
-            table = pa.Table.from_arrays([pa.array(values[:, i]) for i in range(self._width)],
-                                         schema=self._schema)
-            self._writer.write_table(table, row_group_size=len(values))
-            self.rows_written += len(values)
+            self.write_block(np.frombuffer(self._buffer, dtype=np.float64).reshape(
+                -1, self._width))
             self._buffer = array("d")
             self._rows = 0
         self._last_flush = time.monotonic()
@@ -196,7 +242,8 @@ class ParquetTickWriter:
         try:
             self.flush()
             writer.add_key_value_metadata(footer_metadata(self._schema, {
-                CONFIG_KEY: self._config, STATUS_KEY: status}))
+                CONFIG_KEY: self._config, STATUS_KEY: status,
+                **({EVERY_KEY: str(self._every)} if self._every != 1 else {})}))
         finally:
             self._writer = None
             writer.close()
@@ -210,7 +257,7 @@ class BackgroundParquetWriter:
 
     def __init__(self, path: str | Path, columns: Sequence[str], units: Mapping[str, str],
                  config_yaml: str = "", flush_interval_s: float = FLUSH_INTERVAL_S,
-                 docs: Mapping[str, str] | None = None) -> None:
+                 docs: Mapping[str, str] | None = None, stored: Stored | None = None) -> None:
         self.path = Path(path)
         self.columns = tuple(columns)
         self.flush_interval_s = flush_interval_s
@@ -228,6 +275,7 @@ class BackgroundParquetWriter:
                 fcntl.fcntl(self._child.stdin.fileno(), fcntl.F_SETPIPE_SZ, _PIPE_SIZE_BYTES)
         self._send(b"H", json.dumps({"columns": self.columns, "units": dict(units),
                                      "docs": dict(docs or {}), "config": config_yaml,
+                                     "stored": dict(stored or {}),
                                      "flush_interval_s": flush_interval_s}).encode())
         self._last_flush = time.monotonic()
 
@@ -280,6 +328,13 @@ class BackgroundParquetWriter:
             raise OSError(f"the writer of {self.path} failed (exit code {code})")
 
 
+def stored_of(header: Mapping[str, object]) -> dict[str, tuple[str, str]]:
+    """The ``stored`` of a writer child's JSON header (lists back to pairs)."""
+    given = header.get("stored") or {}
+    assert isinstance(given, dict)
+    return {name: (str(pair[0]), str(pair[1])) for name, pair in given.items()}
+
+
 def _read_exactly(stream: IO[bytes], n: int) -> bytes:
     chunks, left = [], n
     while left:
@@ -291,7 +346,7 @@ def _read_exactly(stream: IO[bytes], n: int) -> bytes:
     return b"".join(chunks)
 
 
-def _end_on_sigterm(signum: int, frame: object) -> None:
+def end_on_sigterm(signum: int, frame: object) -> None:
     raise SystemExit(0)   # unwinds through the child's finally, which writes the footer
 
 
@@ -300,7 +355,7 @@ def _child(path: str) -> None:
     ``path``; the footer when the pipe closes, whatever closed it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when the table ends
     # SIGTERM (a service manager stopping everything) ends the table as EOF does: footer first
-    signal.signal(signal.SIGTERM, _end_on_sigterm)
+    signal.signal(signal.SIGTERM, end_on_sigterm)
     stdin = os.fdopen(0, "rb", buffering=1 << 20)
     writer: ParquetTickWriter | None = None
     status = UNFINISHED
@@ -319,7 +374,7 @@ def _child(path: str) -> None:
                 header = json.loads(payload)
                 writer = ParquetTickWriter(path, header["columns"], header["units"],
                                            header["config"], header["flush_interval_s"],
-                                           header.get("docs"))
+                                           header.get("docs"), stored_of(header))
                 width_bytes = 8 * len(writer.columns)
             elif kind == b"R" and writer is not None:
                 data = pending + payload

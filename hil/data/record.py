@@ -325,26 +325,39 @@ class RunRecorder(_Closing):
     row groups every 0.25 s at most, the config and the status in its metadata; with ``csv``,
     ``ticks.csv`` is exported beside it when it is closed), else ``ticks.csv``; ``docs`` gives
     the Parquet table the meaning of the columns hil does not know (a controller's declared
-    diagnostics: :func:`hil.data.parquet_ticks.schema`).
+    diagnostics: :func:`hil.data.parquet_ticks.schema`) and ``stored`` the columns not
+    stored as float64 (:attr:`hil.tick.Layout.stored`). ``background`` with a ``capacity`` (the
+    run's planned ticks: a simulation) writes from the run's own table in shared memory
+    (:class:`hil.data.shared_ticks.SharedTickWriter`: the loop fills ``ticks.rows``); without
+    one, from rows piped to the child (the bench).
     """
 
     def __init__(self, run_dir: str | Path, columns: Sequence[str],
                  flush_interval_s: float = FLUSH_INTERVAL_S, background: bool = False,
                  units: Mapping[str, str] | None = None, csv: bool = False,
-                 docs: Mapping[str, str] | None = None) -> None:
+                 docs: Mapping[str, str] | None = None,
+                 stored: Mapping[str, tuple[str, str]] | None = None,
+                 capacity: int | None = None, every: int = 1) -> None:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self._csv = csv and units is not None
         self.ticks: Any
         if units is not None:
-            from hil.data import parquet_ticks
+            from hil.data import parquet_ticks, shared_ticks
 
-            parquet = (parquet_ticks.BackgroundParquetWriter if background
-                       else parquet_ticks.ParquetTickWriter)
-            self.ticks = parquet(self.run_dir / TICKS_PARQUET, columns, units,
-                                 flush_interval_s=min(flush_interval_s,
-                                                      parquet_ticks.FLUSH_INTERVAL_S),
-                                 docs=docs)
+            path, flush = self.run_dir / TICKS_PARQUET, min(flush_interval_s,
+                                                            parquet_ticks.FLUSH_INTERVAL_S)
+            if background and capacity is not None:
+                self.ticks = shared_ticks.SharedTickWriter(
+                    path, columns, units, capacity, flush_interval_s=flush, docs=docs,
+                    stored=stored)
+            elif background:
+                self.ticks = parquet_ticks.BackgroundParquetWriter(
+                    path, columns, units, flush_interval_s=flush, docs=docs, stored=stored)
+            else:
+                self.ticks = parquet_ticks.ParquetTickWriter(
+                    path, columns, units, flush_interval_s=flush, docs=docs, stored=stored,
+                    every=every)
         else:
             writer = BackgroundTickWriter if background else TickWriter
             self.ticks = writer(self.run_dir / TICKS_FILE, columns, flush_interval_s)

@@ -1,16 +1,21 @@
 """``hil compare``: controllers on one scenario (the shipped three by default, any list of
 registered names or import paths), Table 1 beside the paper's.
 
-Each controller runs into its own run directory ``OUT/<controller>/``; ``OUT/comparison.json``
-holds every run's metrics, the paper's Table 1 (with the errata's reading), and the paper's
-claims checked on our runs; the figures in ``OUT`` overlay the three runs (``hil report OUT``
-also draws each run's own figures into its directory).
+Each controller runs into its own run directory ``OUT/<controller>/``, in parallel when there
+are cores (one worker process per core, at most one per controller, as a campaign's points);
+``OUT/comparison.json`` holds every run's metrics, the paper's Table 1 (with the errata's
+reading), and the paper's claims checked on our runs; the figures in ``OUT`` overlay the three
+runs, drawn from the run directories once every run is over (``hil report OUT`` also draws
+each run's own figures into its directory).
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import math
+import multiprocessing
+import queue
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -19,13 +24,13 @@ import numpy as np
 from rich.table import Table
 
 from controller.spec import SHIPPED
-from hil.config.loader import Config, to_data
-from hil.controllers import controller_class, diagnostic_docs, with_controller
+from hil.config.loader import Config
+from hil.controllers import controller_class, with_controller
 from hil.data.record import METRICS_FILE, read_json, write_json
-from hil.data.report import RunData, draw_figures, load_run
+from hil.data.report import draw_figures, load_run
 from hil.data.rundir import RunStatus, run_status
 from hil.errors import ConfigError
-from hil.sim.run import run_to_dir, with_scenario
+from hil.sim.run import cores, report_progress_to, run_in_worker, run_to_dir, with_scenario
 
 COMPARISON_FILE = "comparison.json"
 
@@ -50,33 +55,36 @@ ProgressFactory = Callable[[str], Callable[[float], None] | None]
 """Given a controller name, the ``progress(fraction)`` callback of its run (or None)."""
 
 
+Outcome = tuple[str, str, dict[str, np.ndarray]]
+"""A run's status, reason and input columns (:func:`hil.sim.run.run_in_worker`)."""
+
+
 def run_comparison(config: Config, out_dir: str | Path,
                    progress_for: ProgressFactory | None = None,
-                   controllers: Sequence[str] = SHIPPED, figures: bool = True
-                   ) -> dict[str, Any]:
-    """Run each of ``controllers`` on ``config``'s scenario into ``out_dir/<name>/``, write
-    ``comparison.json`` and (if ``figures``) the overlaid figures into ``out_dir``; returns the
-    comparison."""
+                   controllers: Sequence[str] = SHIPPED, figures: bool = True,
+                   workers: int = 0) -> dict[str, Any]:
+    """Run each of ``controllers`` on ``config``'s scenario into ``out_dir/<name>/`` (on
+    ``workers`` processes, 0: one per core, at most one per controller; 1: one after the
+    other in this process), write ``comparison.json`` and (if ``figures``) the overlaid
+    figures into ``out_dir``; returns the comparison."""
     labels = controller_names(controllers)  # all resolve before anything is made
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    configs = {name: with_scenario(config, dataclasses.replace(
+        config.scenario, controller=with_controller(config.scenario.controller, given)))
+        for given, name in labels.items()}
+    workers = min(len(configs), workers or cores())
+    outcomes = (_run_parallel(configs, out_dir, progress_for, workers) if workers > 1 else
+                {name: _run_here(run_config, out_dir / name, progress_for, name)
+                 for name, run_config in configs.items()})
     runs: dict[str, dict[str, Any]] = {}
-    drawn: list[RunData] = []
-    for given, name in labels.items():
-        spec = with_controller(config.scenario.controller, given)
-        run_config = with_scenario(config, dataclasses.replace(config.scenario, controller=spec))
-        progress = progress_for(name) if progress_for else None
-        result = run_to_dir(run_config, out_dir / name, progress)
-        metrics = read_json(out_dir / name / METRICS_FILE)
-        runs[name] = {"run_dir": name, "metrics": metrics, "status": result.status,
-                      "clipped_s": clipped_seconds(
-                          {c: result[c] for c in INPUT_PAIRS_FLAT}, 1.0 / spec.rate_hz),
-                      **({"reason": result.reason} if result.reason else {})}
-        if figures:
-            drawn.append(RunData(LABELS.get(name, name),
-                                 {column: result[column] for column in result.columns},
-                                 metrics, to_data(run_config), result.units,
-                                 diagnostic_docs(given)))
+    for name, run_config in configs.items():
+        status, reason, inputs = outcomes[name]
+        runs[name] = {"run_dir": name, "metrics": read_json(out_dir / name / METRICS_FILE),
+                      "status": status,
+                      "clipped_s": clipped_seconds(inputs,
+                                                   1.0 / run_config.scenario.controller.rate_hz),
+                      **({"reason": reason} if reason else {})}
     comparison = {
         "config": config.file,
         "scenario": config.scenario.name,
@@ -91,9 +99,56 @@ def run_comparison(config: Config, out_dir: str | Path,
                                {name: run["clipped_s"] for name, run in runs.items()}),
     }
     write_json(out_dir / COMPARISON_FILE, comparison)
-    if figures:
-        draw_figures(drawn, out_dir)
+    if figures:   # once every run is over, from their directories
+        redraw_comparison(out_dir, comparison)
     return comparison
+
+
+def _run_here(config: Config, run_dir: Path, progress_for: ProgressFactory | None,
+              name: str) -> Outcome:
+    result = run_to_dir(config, run_dir, progress_for(name) if progress_for else None)
+    return result.status, result.reason, {c: np.array(result[c]) for c in INPUT_PAIRS_FLAT}
+
+
+def _run_parallel(configs: Mapping[str, Config], out_dir: Path,
+                  progress_for: ProgressFactory | None, workers: int) -> dict[str, Outcome]:
+    """Each run of ``configs`` in a pool of ``workers`` processes (forked from a server that
+    has imported the simulation once), their progress relayed to ``progress_for``'s
+    callbacks from this process."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["hil.sim.run"])
+    progress = {str(out_dir / name): progress_for(name) if progress_for else None
+                for name in configs}
+    reports = context.Queue()
+    with concurrent.futures.ProcessPoolExecutor(
+            workers, mp_context=context, initializer=report_progress_to,
+            initargs=(reports,)) as pool:
+        futures = {pool.submit(run_in_worker, run_config, str(out_dir / name),
+                               INPUT_PAIRS_FLAT): name for name, run_config in configs.items()}
+        try:
+            pending: set[concurrent.futures.Future[Outcome]] = set(futures)
+            while pending:
+                _, pending = concurrent.futures.wait(pending, timeout=0.05)
+                _relay(reports, progress)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+        outcomes = {name: future.result() for future, name in futures.items()}
+    _relay(reports, progress)   # the workers have exited: every report is in the queue
+    return outcomes
+
+
+def _relay(reports: Any, progress: Mapping[str, Callable[[float], None] | None]) -> None:
+    """Call each run's progress callback with what its worker reported since."""
+    while True:
+        try:
+            run_dir, fraction = reports.get_nowait()
+        except queue.Empty:
+            return
+        callback = progress.get(run_dir)
+        if callback is not None:
+            callback(fraction)
 
 
 def controller_names(controllers: Sequence[str]) -> dict[str, str]:

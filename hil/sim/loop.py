@@ -76,6 +76,23 @@ class Recorder(Protocol):
         ...
 
 
+class SharedTable(Protocol):
+    """Where the loop fills its tick table for a writer that reads it as it grows
+    (:class:`hil.data.shared_ticks.SharedTickWriter`): :attr:`rows`, float64, one row per
+    planned tick in the run's layout, and :meth:`publish`."""
+
+    rows: np.ndarray
+
+    def publish(self, rows: int) -> None:
+        """Rows ``0 .. rows - 1`` are complete."""
+        ...
+
+
+PUBLISH_MASK = 1023
+"""The loop publishes the complete rows' count to its :class:`SharedTable` on each tick k
+with ``k & PUBLISH_MASK == PUBLISH_MASK`` (every 1024 ticks) and at the end."""
+
+
 def rows_of(scenario: Scenario) -> SimRow:
     """The tick rows of ``scenario``: :data:`hil.tick.SIM_ROW` (:data:`hil.tick.MEASURED_ROW`
     when its sensors are modelled), then its controller's declared diagnostics."""
@@ -127,9 +144,12 @@ class SimResult:
 
 
 def simulate(scenario: Scenario, recorder: Recorder | None = None,
-             progress: Callable[[float], None] | None = None) -> SimResult:
+             progress: Callable[[float], None] | None = None,
+             table: SharedTable | None = None) -> SimResult:
     """Run ``scenario`` faster than real time; call ``recorder.record`` every tick and
-    ``progress(fraction)`` at most ~100 times."""
+    ``progress(fraction)`` at most ~100 times; fill the tick table in ``table.rows`` (its
+    shape that of the run's planned ticks and columns) and publish its complete rows as it
+    goes (:data:`PUBLISH_MASK`), when given, instead of in memory of its own."""
     spec = scenario.controller
     dt = 1.0 / spec.rate_hz
     n = int(round(scenario.duration_s * spec.rate_hz))
@@ -147,7 +167,14 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
         fault = step_fault(spec.name, 0, 0.0, err)
     sensors = None if scenario.plant.sensors.exact else Sensors(scenario.plant.sensors, dt, state)
 
-    data = np.empty((n, len(rows.layout)))
+    if table is None:
+        data = np.empty((n, len(rows.layout)))
+        publish: Callable[[int], None] | None = None
+    else:
+        data, publish = table.rows, table.publish
+        if data.shape != (n, len(rows.layout)) or data.dtype != np.float64:
+            raise ValueError(f"a shared tick table of {data.shape} {data.dtype} for {n} "
+                             f"ticks of {len(rows.layout)} columns")
     pack, take = rows.pack_taken, rows.take  # in place, ~3x faster than data[k]
     row_bytes = 8 * len(rows.layout)
     measured: State | None = None
@@ -196,6 +223,8 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
             ticks = k
             break
         pack(raw, k * row_bytes, k, t, state, taken, d, measured)
+        if k & PUBLISH_MASK == PUBLISH_MASK and publish is not None:
+            publish(k + 1)
         if recorder is not None:
             if measured is None:
                 recorder.record(k, t, state, out, d)
@@ -216,6 +245,8 @@ def simulate(scenario: Scenario, recorder: Recorder | None = None,
     status = (RunStatus.FAULTED if fault else RunStatus.COMPLETED if ticks == n
               else RunStatus.DIVERGED)
     data = data[:ticks]
+    if publish is not None:
+        publish(ticks)
     if progress is not None:
         progress(1.0)
     result = SimResult(scenario, data, {}, status, elapsed, rows.layout.names,

@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from controller.base import ControlOutput
 from hil.config.loader import Config, to_yaml
@@ -52,11 +55,14 @@ def with_scenario(config: Config, scenario: Scenario) -> Config:
 
 def run_to_dir(config: Config, run_dir: str | Path,
                progress: Callable[[float], None] | None = None,
-               background: bool = True) -> SimResult:
+               background: bool = True, every: int = 1) -> SimResult:
     """Simulate ``config.scenario`` and write the complete run directory ``run_dir``, its tick
-    table as ``ticks.parquet`` (written by a child process that finishes the file even when
-    this one is killed; ``background=False``: in this process, for a campaign's points), and
-``ticks.csv`` beside it at the end when the config says ``record.csv: true``.
+    table as ``ticks.parquet``, and ``ticks.csv`` beside it at the end when the config says
+    ``record.csv: true``. The table is written as the run goes by a child process that reads
+    it from the loop's own table in shared memory and finishes the file even when this one is
+    killed (:mod:`hil.data.shared_ticks`); ``background=False`` (a campaign's points, which
+    rerun when killed): in this process once the run is over, every ``every``-th tick only
+    when ``every`` > 1 (the metrics are of every tick all the same).
 
     ``progress(fraction)`` is called as the run advances. On Ctrl-C (or any exception) the
     files written so far are closed, ``metrics.json`` says ``status: interrupted`` (or
@@ -65,16 +71,23 @@ def run_to_dir(config: Config, run_dir: str | Path,
     """
     scenario = config.scenario
     rows = rows_of(scenario)
+    planned = int(round(scenario.duration_s * scenario.controller.rate_hz))
     recorder = RunRecorder(run_dir, rows.layout.names, background=background,
                            units=rows.layout.units, csv=record_spec(config.sections).csv,
-                           docs=diagnostic_docs(scenario.controller.name))
+                           docs=diagnostic_docs(scenario.controller.name),
+                           stored=rows.layout.stored, capacity=planned if background else None,
+                           every=1 if background else max(1, every))
     recorder.write_config(to_yaml(config))
     rate_hz = scenario.controller.rate_hz
     recorder.event("start", 0, 0.0, controller=scenario.controller.name,
                    duration_s=scenario.duration_s, rate_hz=rate_hz)
     started = time.perf_counter()
     try:
-        result = simulate(scenario, CsvRecorder(recorder.ticks, rows), progress)
+        if background:
+            result = simulate(scenario, progress=progress, table=recorder.ticks)
+        else:
+            result = simulate(scenario, progress=progress)
+            recorder.ticks.write_block(result.data[::max(1, every)])
     except BaseException as err:
         status = (RunStatus.INTERRUPTED if isinstance(err, KeyboardInterrupt) else
                   RunStatus.FAULTED if isinstance(err, ControllerError) else RunStatus.ERROR)
@@ -114,3 +127,33 @@ def _finish_cut_short(recorder: RunRecorder, scenario: Scenario, status: RunStat
     recorder.finish({**metrics, "controller": scenario.controller.name, "status": status,
                      "ticks": ticks, "duration_s": ticks / scenario.controller.rate_hz,
                      **detail})
+
+
+def cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+_progress_queue: Any = None
+"""Where :func:`run_in_worker` reports its progress: the queue of the pool it runs in."""
+
+
+def report_progress_to(queue: Any) -> None:
+    """A worker process's initializer: :func:`run_in_worker` puts ``(run_dir, fraction)`` on
+    ``queue`` (a :mod:`multiprocessing` queue) as its run advances."""
+    global _progress_queue
+    _progress_queue = queue
+
+
+def run_in_worker(config: Config, run_dir: str, columns: Sequence[str] = ()
+                  ) -> tuple[str, str, dict[str, np.ndarray]]:
+    """:func:`run_to_dir` in a worker process (``hil compare`` on several cores): the run's
+    status, its reason and its ``columns`` (what the caller reads of the table beyond the
+    files), its progress on the queue :func:`report_progress_to` gave."""
+    queue = _progress_queue
+    progress = None if queue is None else (lambda fraction: queue.put((run_dir, fraction)))
+    result = run_to_dir(config, run_dir, progress)
+    return result.status, result.reason, {c: np.array(result[c]) for c in columns}
