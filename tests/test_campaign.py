@@ -19,6 +19,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from hil.campaign.point_run import POINT_FILE, POINTS_DIR
@@ -28,7 +29,9 @@ from hil.campaign.summary import SUMMARY_CSV, SUMMARY_PARQUET, WALL_TIME_COLUMNS
 from hil.campaign.sweep import campaign_of, run_campaign
 from hil.cli import main
 from hil.config.loader import load_config
+from hil.data.parquet_ticks import EVERY_KEY, read_parquet_ticks
 from hil.errors import ConfigError
+from hil.sim.loop import simulate
 
 pytestmark = pytest.mark.transport
 
@@ -251,6 +254,28 @@ def test_resume_runs_only_the_missing_points(tmp_path: Path) -> None:
     assert second.ran == 2 and second.resumed == 2
     assert {d.name: (d / "metrics.json").stat().st_mtime_ns for d in (dirs[0], dirs[3])} == kept
     assert _deterministic(read_summary(out)) == _deterministic(first.rows)
+
+
+@pytest.mark.parametrize(("sets", "every"), [([], 20), (["record.point_table_hz=100"], 10),
+                                              (["record.point_full_table=true"], 1)],
+                         ids=["default 50 Hz", "100 Hz", "full table"])
+def test_a_point_records_its_table_decimated_unless_asked_for_the_whole(
+        tmp_path: Path, sets: list[str], every: int) -> None:
+    """By default a point's ticks.parquet keeps every 20th tick (50 Hz of a 1 kHz run), its
+    metrics of every tick: those of the same run in memory; the whole table when asked."""
+    config = load_config(CONFIG, ["duration_s=2", *sets])
+    spec = CampaignSpec(grid={"controller.lookahead_m": [3.0]}, workers=1)
+    result = run_campaign(config, spec, tmp_path / "camp")
+    (point,) = (tmp_path / "camp" / POINTS_DIR).iterdir()
+    columns, _, meta = read_parquet_ticks(point / "ticks.parquet")
+    assert np.array_equal(columns["tick"], np.arange(0, 2000, every))
+    assert meta.get(EVERY_KEY, "1") == str(every)
+    memory = simulate(load_config(CONFIG, ["duration_s=2", "controller.lookahead_m=3.0",
+                                           *sets]).scenario)
+    assert np.array_equal(columns["y_e"], memory["y_e"][::every])
+    (row,) = result.rows
+    for key in ("mse_p", "mse_a", "mse_u", "mse_r", "tau_u_max"):
+        assert row[key] == pytest.approx(memory.metrics[key], rel=1e-12, abs=0.0), key
 
 
 @pytest.mark.timeout(180)

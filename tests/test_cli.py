@@ -15,12 +15,14 @@ import sys
 import time
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import pytest
 import yaml
 
 from hil.cli import main
+from hil.config.loader import load_config
 from hil.data.rundir import read_events, read_json, read_ticks
-from hil.sim.compare import PAPER_TABLE1
+from hil.sim.compare import PAPER_TABLE1, run_comparison
 
 pytestmark = [pytest.mark.transport, pytest.mark.usefixtures("matplotlib_fonts_loaded")]
 
@@ -172,6 +174,31 @@ def test_compare_ranks_the_proposed_controller_first(comparison: tuple[Path, str
     assert data["paper"] == PAPER_TABLE1
     for name, run in data["controllers"].items():
         assert read_json(out / run["run_dir"] / "metrics.json")["controller"] == name
+
+
+@pytest.mark.timeout(120)
+def test_compare_on_two_processes_is_the_serial_comparison(
+        comparison: tuple[Path, str], tmp_path: Path) -> None:
+    """The three runs on two worker processes give the comparison (metrics, clipping, claims)
+    and the tick tables the runs one after the other give, all but the wall time."""
+    out, _ = comparison
+    config = load_config(PAPER, list(SHORT_COMPARE))
+    both = {}
+    for workers in (2, 1):
+        both[workers] = run_comparison(config, tmp_path / str(workers), figures=False,
+                                       workers=workers)
+    wall = ("elapsed_s", "ticks_per_s")
+    for run in (*both[2]["controllers"].values(), *both[1]["controllers"].values()):
+        assert all(run["metrics"].pop(key) > 0 for key in wall)
+    assert both[2] == both[1]
+    shipped = json.loads((out / "comparison.json").read_text())
+    for run in shipped["controllers"].values():
+        assert all(run["metrics"].pop(key) > 0 for key in wall)
+    assert {**shipped, "config": None} == {**both[1], "config": None}
+    for name in both[1]["controllers"]:
+        two = pq.read_table(tmp_path / "2" / name / "ticks.parquet")
+        one = pq.read_table(tmp_path / "1" / name / "ticks.parquet")
+        assert two.equals(one), name
 
 
 @pytest.mark.timeout(120)

@@ -112,11 +112,10 @@ def _run_here(config: Config, run_dir: Path, progress_for: ProgressFactory | Non
 
 def _run_parallel(configs: Mapping[str, Config], out_dir: Path,
                   progress_for: ProgressFactory | None, workers: int) -> dict[str, Outcome]:
-    """Each run of ``configs`` in a pool of ``workers`` processes (forked from a server that
-    has imported the simulation once), their progress relayed to ``progress_for``'s
-    callbacks from this process."""
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["hil.sim.run"])
+    """Each run of ``configs`` in a pool of ``workers`` processes (spawned: no thread of
+    this process is copied, and none outlives the runs), their progress relayed to
+    ``progress_for``'s callbacks from this process."""
+    context = multiprocessing.get_context("spawn")
     progress = {str(out_dir / name): progress_for(name) if progress_for else None
                 for name in configs}
     reports = context.Queue()
