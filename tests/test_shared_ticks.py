@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from test_parquet_ticks import _gone
 
 from hil.config.loader import load_config
 from hil.data.parquet_ticks import (
@@ -138,19 +139,6 @@ KILLED_SIMULATION = textwrap.dedent("""
     simulate(scenario, progress=progress, table=writer)
     time.sleep(60)   # never closed: the test kills this process before
 """)
-
-
-def _gone(pid: int, timeout_s: float = 30.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            with open(f"/proc/{pid}/stat") as f:
-                if f.read().rsplit(")", 1)[1].split()[0] == "Z":
-                    return True
-        except OSError:
-            return True
-        time.sleep(0.02)  # polling the process's exit, with a deadline
-    return False
 
 
 @pytest.mark.timeout(90)

@@ -63,7 +63,7 @@ def run_bench(config: Config, options: RunOptions | None = None) -> int:
         run_dir = make_run_dir(RUNS_DIR, config.name)
     layout = row_layout(config)
     recorder = RunRecorder(run_dir, layout.names, background=True, units=layout.units,
-                           csv=record_spec(config.sections).csv,
+                           stored=layout.stored, csv=record_spec(config.sections).csv,
                            docs=diagnostic_docs(config.scenario.controller.name))
     try:
         outcome, problem = _run_recorded(config, options, run_dir, recorder)
