@@ -80,8 +80,10 @@ def one_run(mode: str, duration_s: float, out: Path) -> tuple[float, int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--duration", type=float, default=20.0, help="simulated seconds")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--duration", type=float, default=200.0,
+                        help="simulated seconds (default: the paper's run, as hil run makes it; "
+                             "a child writer's ~0.3 s start-up shows in runs shorter than that)")
+    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--only", metavar="MODE,...", default="",
                         help=f"these recorders only (besides none), of {SHARED}, {AFTER}, "
                              + ", ".join(WRITERS))

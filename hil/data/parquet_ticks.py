@@ -1,4 +1,6 @@
-"""``ticks.parquet``: a run's tick table as columns (pyarrow), one float64 column per field.
+"""``ticks.parquet``: a run's tick table as columns (pyarrow), one column per field, float64
+unless its field declares another type (:attr:`hil.tick.Field.stored`, with its reason), each in
+its type's encoding, zstd-compressed (:func:`writer_options`).
 
 Each column's unit and meaning are in its field's metadata (``unit``, ``doc``); the run's
 resolved config is in the file's metadata at ``hil.config`` and its end state at
@@ -13,7 +15,9 @@ runs in its own session (so a signal to the run's process group, a Ctrl-C or a `
 run's own process is killed (``kill -9``, alone or with its group) the child still finishes the
 file, with ``hil.status: unfinished``, and only the rows the run had not yet sent are lost (at
 most ``flush_interval_s`` of ticks). :class:`ParquetTickWriter` writes
-in this process (a campaign's points, which rerun when killed).
+in this process (a campaign's points, which rerun when killed, write their table once the run
+is over: :meth:`ParquetTickWriter.write_block`). A simulation's table is written from shared
+memory instead (:mod:`hil.data.shared_ticks`).
 """
 
 from __future__ import annotations
