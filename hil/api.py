@@ -40,7 +40,7 @@ from hil.data.rundir import (
 )
 from hil.errors import ConfigError
 from hil.sim.loop import simulate as run_scenario
-from hil.tick import UNITS
+from hil.tick import MEASURED_ROW, UNITS
 
 
 class Ticks(Mapping[str, np.ndarray]):
@@ -90,13 +90,12 @@ class Run:
         with each column's unit, events.jsonl, metrics.json; no figures: ``hil report DIR``
         draws them)."""
         recorder = RunRecorder(run_dir, tuple(self.ticks), units=self.ticks.units,
-                               docs=_docs(self.config))
+                               docs=_docs(self.config), stored=_stored(self.ticks))
         try:
             recorder.write_config(yaml.safe_dump(self.config, sort_keys=False))
-            table = np.column_stack([self.ticks[c] for c in self.ticks]) if len(self.ticks) \
-                else np.empty((0, 0))
-            for row in table:
-                recorder.tick(row.tolist())
+            if len(self.ticks):   # one row group, each column cast back to its stored type
+                recorder.ticks.write_block(np.column_stack(
+                    [np.asarray(self.ticks[c], dtype=np.float64) for c in self.ticks]))
             for event in self.events:
                 fields = {k: v for k, v in event.items() if k not in ("kind", "tick", "t")}
                 recorder.event(event["kind"], event["tick"], event["t"], **fields)
@@ -184,6 +183,23 @@ def _docs(config: Mapping[str, Any]) -> dict[str, str]:
         with contextlib.suppress(ConfigError):
             return diagnostic_docs(name)
     return {}
+
+
+def _stored(ticks: Ticks) -> dict[str, tuple[str, str]]:
+    """The columns of ``ticks`` not stored as float64, and why: as the tick's layout declares
+    them (:attr:`hil.tick.Layout.stored`), else as they were read back (a float32 column of a
+    bench run)."""
+    declared = MEASURED_ROW.stored
+    kinds = {np.dtype(np.int64): "int64", np.dtype(np.float32): "float32",
+             np.dtype(np.bool_): "bool"}
+    out = {}
+    for name in ticks:
+        kind = kinds.get(np.asarray(ticks[name]).dtype)
+        if name in declared:
+            out[name] = declared[name]
+        elif kind is not None:
+            out[name] = (kind, f"stored as {kind} in the run directory it was read from")
+    return out
 
 
 def _plain(yaml_text: str) -> dict[str, Any]:

@@ -19,6 +19,8 @@ import pyarrow.parquet as pq
 import pytest
 from test_parquet_ticks import _gone
 
+import hil
+from hil.bench.rebuild import rebuild_metrics
 from hil.config.loader import load_config
 from hil.data.parquet_ticks import (
     ENCODINGS,
@@ -30,6 +32,7 @@ from hil.data.parquet_ticks import (
     read_parquet_ticks,
 )
 from hil.data.rebuild import sim_metrics
+from hil.data.rundir import read_ticks
 from hil.data.shared_ticks import PUBLISH_EVERY, SharedTickWriter
 from hil.sim.loop import rows_of, simulate
 from hil.sim.run import run_to_dir
@@ -196,3 +199,30 @@ def test_the_writer_refuses_a_table_the_loop_cannot_fill(tmp_path: Path) -> None
     finally:
         writer.close("error")
     assert pq.read_metadata(tmp_path / "ticks.parquet").num_rows == 0
+
+
+@pytest.mark.timeout(60)
+def test_a_run_directory_written_before_the_stored_types_still_reads(tmp_path: Path) -> None:
+    """A table as hil wrote it before issue 23 (every column float64, LZ4, the tick a double):
+    read, opened, rebuilt (its metrics those of the run in memory) and written back today."""
+    config = load_config(PAPER, ["duration_s=2"])
+    run = tmp_path / "old"
+    result = run_to_dir(config, run)
+    table = pq.read_table(run / "ticks.parquet")
+    old = table.cast(pa.schema([f.with_type(pa.float64()) for f in table.schema],
+                               metadata=table.schema.metadata))
+    pq.write_table(old, run / "ticks.parquet", compression="lz4", use_dictionary=False,
+                   use_byte_stream_split=True)
+    assert pq.read_schema(run / "ticks.parquet").field("tick").type == pa.float64()
+    columns = read_ticks(run / "ticks.parquet")
+    assert np.array_equal(columns["tick"], np.arange(2000))
+    (run / "metrics.json").unlink()
+    rebuilt = rebuild_metrics(run)
+    assert rebuilt["status"] == "lost" and rebuilt["ticks"] == 2000
+    _same_metrics(sim_metrics(config.scenario, columns), rebuilt)
+    _same_metrics(sim_metrics(config.scenario, columns), result.metrics)
+    opened = hil.open_run(run)
+    again = opened.save(tmp_path / "new")
+    assert pq.read_schema(again / "ticks.parquet").field("tick").type == pa.int64()
+    back = read_parquet_ticks(again / "ticks.parquet")[0]
+    assert all(np.array_equal(back[name], columns[name]) for name in columns)
