@@ -23,6 +23,7 @@ from hil.cli import main
 from hil.config.loader import load_config
 from hil.data.rundir import read_events, read_json, read_ticks
 from hil.sim.compare import PAPER_TABLE1, run_comparison
+from hil.sim.run import cores
 
 pytestmark = [pytest.mark.transport, pytest.mark.usefixtures("matplotlib_fonts_loaded")]
 
@@ -339,3 +340,41 @@ def test_the_readme_usage_table_names_every_option_of_hil_run() -> None:
     assert "also takes `--set KEY=VALUE`" in readme
     missing = sorted(o for o in options - {"--help", "--set"} if o not in row)
     assert not missing, missing
+
+
+@pytest.mark.skipif(cores() < 2, reason="hil compare runs in parallel on two cores or more")
+@pytest.mark.timeout(120)
+def test_ctrl_c_of_a_parallel_compare_stops_every_run_and_starts_no_other(
+        tmp_path: Path) -> None:
+    """Ctrl-C (SIGINT to the process group) while two runs go on two workers: both end
+    ``interrupted`` with their metrics, the third never starts, hil exits 130 and no process
+    of its session is left."""
+    out = tmp_path / "cmp"
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "compare", str(PAPER), "--out",
+                             str(out), "--no-figures"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(list(out.glob("*/ticks.parquet"))) < 2:   # two runs under way
+            assert time.monotonic() < deadline and proc.poll() is None, "no two runs"
+            time.sleep(0.05)  # polling the directory with a deadline
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    assert proc.returncode == 130, err
+    ran = sorted(p.name for p in out.iterdir() if p.is_dir())
+    assert ran == ["backstepping", "proposed"], ran
+    for name in ran:
+        metrics = read_json(out / name / "metrics.json")
+        assert metrics["status"] == "interrupted" and 0 < metrics["ticks"] < 200_000, name
+    left = subprocess.run(["ps", "-o", "pid=", "-s", str(proc.pid)], capture_output=True,
+                          text=True).stdout.split()
+    deadline = time.monotonic() + 10
+    while left and time.monotonic() < deadline:   # the writers finish their files and exit
+        time.sleep(0.05)  # polling the session's processes with a deadline
+        left = subprocess.run(["ps", "-o", "pid=", "-s", str(proc.pid)], capture_output=True,
+                              text=True).stdout.split()
+    assert left == []

@@ -119,20 +119,22 @@ def _run_parallel(configs: Mapping[str, Config], out_dir: Path,
     progress = {str(out_dir / name): progress_for(name) if progress_for else None
                 for name in configs}
     reports = context.Queue()
+    todo = list(configs.items())
+    futures: dict[concurrent.futures.Future[Outcome], str] = {}
     with concurrent.futures.ProcessPoolExecutor(
             workers, mp_context=context, initializer=report_progress_to,
             initargs=(reports,)) as pool:
-        futures = {pool.submit(run_in_worker, run_config, str(out_dir / name),
-                               INPUT_PAIRS_FLAT): name for name, run_config in configs.items()}
-        try:
-            pending: set[concurrent.futures.Future[Outcome]] = set(futures)
-            while pending:
-                _, pending = concurrent.futures.wait(pending, timeout=0.05)
-                _relay(reports, progress)
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+        pending: set[concurrent.futures.Future[Outcome]] = set()
+        while todo or pending:   # a run is handed out only when a worker is free: a
+            while todo and len(pending) < workers:   # Ctrl-C leaves none queued to start
+                name, run_config = todo.pop(0)
+                future = pool.submit(run_in_worker, run_config, str(out_dir / name),
+                                     INPUT_PAIRS_FLAT)
+                futures[future] = name
+                pending.add(future)
+            _, pending = concurrent.futures.wait(pending, timeout=0.05,
+                                                 return_when=concurrent.futures.FIRST_COMPLETED)
+            _relay(reports, progress)
         outcomes = {name: future.result() for future, name in futures.items()}
     _relay(reports, progress)   # the workers have exited: every report is in the queue
     return outcomes
