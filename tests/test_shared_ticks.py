@@ -226,3 +226,21 @@ def test_a_run_directory_written_before_the_stored_types_still_reads(tmp_path: P
     assert pq.read_schema(again / "ticks.parquet").field("tick").type == pa.int64()
     back = read_parquet_ticks(again / "ticks.parquet")[0]
     assert all(np.array_equal(back[name], columns[name]) for name in columns)
+
+
+def test_rows_written_one_by_one_are_published_and_bounded(tmp_path: Path) -> None:
+    """``write(row)`` (what ``RunRecorder.tick`` calls) fills the next row and publishes it;
+    a row past the capacity is refused."""
+    writer = SharedTickWriter(tmp_path / "ticks.parquet", ("tick", "t"), {"tick": "1", "t": "s"},
+                              3, stored={"tick": ("int64", "a count")})
+    try:
+        for k in range(3):
+            writer.write((k, k / 10))
+        assert writer.rows_written == 3
+        with pytest.raises(ValueError, match="holds 3 ticks"):
+            writer.write((3, 0.3))
+    finally:
+        writer.close("completed")
+    columns, _, meta = read_parquet_ticks(tmp_path / "ticks.parquet")
+    assert meta[STATUS_KEY] == "completed"
+    assert columns["tick"].tolist() == [0, 1, 2] and columns["t"].tolist() == [0.0, 0.1, 0.2]
