@@ -22,6 +22,7 @@ import select
 import signal
 import subprocess
 import sys
+import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -46,6 +47,16 @@ HEAD_BYTES = 64
 """The buffer's head: the count of complete rows (int64), then padding to a cache line."""
 
 
+def _memory_file() -> int:
+    """A file descriptor of an anonymous file in memory (``memfd_create``; where the system
+    has none, an unlinked temporary file), close-on-exec: ``pass_fds`` gives it to the
+    child."""
+    if hasattr(os, "memfd_create"):
+        return os.memfd_create("hil-ticks")
+    with tempfile.TemporaryFile() as f:
+        return os.dup(f.fileno())
+
+
 class SharedTickWriter:
     """``ticks.parquet`` at ``path`` for a run of at most ``capacity`` ticks of ``columns``:
     :attr:`rows` is the table the run fills (float64, ``capacity x len(columns)``, in shared
@@ -64,7 +75,7 @@ class SharedTickWriter:
         self.flush_interval_s = flush_interval_s
         self.capacity = max(0, int(capacity))
         size = HEAD_BYTES + 8 * len(self.columns) * max(1, self.capacity)
-        fd = os.memfd_create("hil-ticks")   # close-on-exec; pass_fds gives it to the child
+        fd = _memory_file()
         try:
             os.ftruncate(fd, size)
             self._map = mmap.mmap(fd, size)
