@@ -70,6 +70,12 @@ NEGLIGIBLE = 1e-9
 """An actuator whose whole force range at the present speed is below this [N, N m] counts as
 giving nothing (a rudder at u = 1e-60 m/s: its column would underflow the arithmetic)."""
 
+NEGLIGIBLE_SHARE = 1e-7
+"""An actuator whose whole force range at the present speed is below this share of the largest
+one's counts as giving nothing too: a rudder at u = 1e-4 m/s (4e-6 N m at full deflection
+beside a propeller's 1,100 N) would otherwise be driven to its stop for a force below the
+arithmetic's own rounding of the others'."""
+
 AXES = ("surge", "yaw")
 """The generalised forces the controller demands, in the order of ``setpoints``' arguments."""
 
@@ -140,8 +146,8 @@ class PrioritisedAllocator(Allocator):
     """The constrained allocation of the module docstring over any set of actuators with
     finite effort ranges."""
 
-    __slots__ = ("actuators", "priority", "_lo", "_hi", "_q", "_floor", "_gains", "_axes",
-                 "_inverse", "_yaw_first", "_n")
+    __slots__ = ("actuators", "priority", "_lo", "_hi", "_q", "_floor", "_scale", "_gains",
+                 "_axes", "_inverse", "_yaw_first", "_n")
 
     def __init__(self, actuators: Iterable[Actuator],
                  priority: tuple[str, str] = ("yaw", "surge")) -> None:
@@ -151,7 +157,7 @@ class PrioritisedAllocator(Allocator):
             raise ValueError(f"priority must order {AXES}, got {priority!r}")
         self.priority = tuple(priority)
         self._yaw_first = priority[0] == "yaw"
-        lo, hi, q, floor = [], [], [], []
+        lo, hi, q, floor, scales = [], [], [], [], []
         for a in self.actuators:
             e_lo, e_hi = a.effort_range
             if not (math.isfinite(e_lo) and math.isfinite(e_hi) and e_lo <= 0.0 <= e_hi
@@ -164,7 +170,9 @@ class PrioritisedAllocator(Allocator):
             hi.append(e_hi)
             q.append(a.weight / (scale * scale))
             floor.append(NEGLIGIBLE / scale)
+            scales.append(scale)
         self._lo, self._hi, self._q, self._floor = lo, hi, q, floor
+        self._scale = scales
         self._gains = tuple(a.gain for a in self.actuators)
         self._axes = tuple((a.axis[0], a.axis[2]) for a in self.actuators)
         self._inverse = tuple(a.setpoint_for_effort for a in self.actuators)
@@ -175,13 +183,19 @@ class PrioritisedAllocator(Allocator):
         ``u``."""
         if not math.isfinite(u):
             return None
-        xs, ns = [], []
-        for gain, (ax, an), floor in zip(self._gains, self._axes, self._floor, strict=True):
+        xs, ns, reach = [], [], []
+        for gain, (ax, an), floor, scale in zip(self._gains, self._axes, self._floor,
+                                                self._scale, strict=True):
             g = gain(u)
             if not floor < abs(g) < math.inf:  # no authority, or u|u| overflowed (or NaN)
                 g = 0.0
             xs.append(ax * g)
             ns.append(an * g)
+            reach.append(abs(g) * scale)
+        least = NEGLIGIBLE_SHARE * max(reach)
+        for i, r in enumerate(reach):
+            if r < least:   # next to nothing beside the others (NEGLIGIBLE_SHARE)
+                xs[i] = ns[i] = 0.0
         tx = tau_u if math.isfinite(tau_u) else 0.0
         tn = tau_r if math.isfinite(tau_r) else 0.0
         if self._yaw_first:

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 from conftest import RegisterEntryPoint
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from legacy_allocation import LegacyAllocation
 
@@ -204,6 +204,8 @@ def least_effort(actuators: list[Actuator], q: list[float], x: float, n: float, 
 @given(which=st.sampled_from(sorted(SETS)), u=st.floats(-2.5, 2.5),
        fractions=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
        excess=st.sampled_from([1.0, 1.0, 3.0]))
+# beyond reach at u = 1e-4 m/s, the rudder's 4e-6 N m is no reason to put it on its stop
+@example(which="over", u=1e-4, fractions=[1.0, 0.0, 1.0, 0.0], excess=3.0)
 def test_the_efforts_are_the_least_that_give_the_allocated_forces(
         which: str, u: float, fractions: list[float], excess: float) -> None:
     """Least effort (step 3), inside reach and at the saturated ends alike, against an
