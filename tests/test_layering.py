@@ -112,6 +112,7 @@ HIL_LAYERS = (
     ("realtime",),
     ("sim", "bench"),
     ("campaign",),
+    ("web",),
     ("cli", "api", "__init__", "__main__"),
 )
 """hil's own stack, from the bottom: the exception tree and the tick's named fields; a config
@@ -320,6 +321,8 @@ FUNCTION_IMPORTS: dict[str, tuple[str, frozenset[str]]] = {
                         frozenset({"hil.api"})),
     "hil/cli/run.py": (_COMMAND, frozenset({"hil.bench.runner", "hil.controllers",
                                             "hil.data.report", "hil.sim.run"})),
+    "hil/cli/scope.py": (_COMMAND + "; Bokeh (the web extra) only when a page is served",
+                         frozenset({"hil.web.feed", "hil.web.server"})),
     "hil/cli/compare.py": (_COMMAND, frozenset({"hil.sim.compare"})),
     "hil/cli/check.py": (_COMMAND, frozenset({"hil.bench.actuation", "controller.allocators"})),
     "hil/cli/report.py": (_COMMAND, frozenset({"hil.bench.rebuild", "hil.data.report",

@@ -8,9 +8,10 @@ exit code: 0 completed, 130 interrupted, 3 a device fault, 4 a safety stop, 2 a 
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -49,6 +50,14 @@ class RunOptions:
     """Do not draw the figures."""
     faults: list[FaultSpec] = field(default_factory=list)
     """The validated faults (:func:`hil.config.checks.validate`: ``faults:`` and ``--fault``)."""
+    live_page: LivePage | None = None
+    """What serves a live page of the run while it goes (``hil run --web``: the scope)."""
+
+
+LivePage = Callable[[Path, Supervisor], contextlib.AbstractContextManager[object]]
+"""``live_page(run_dir, supervisor)``: a context entered before the run starts (it may refuse
+with a :class:`~hil.errors.HilError`) and left once the run's files are finished; it reads
+what the run shares and may call ``supervisor.interrupt`` (the orderly stop of Ctrl-C)."""
 
 
 def run_bench(config: Config, options: RunOptions | None = None) -> int:
@@ -78,6 +87,11 @@ def run_bench(config: Config, options: RunOptions | None = None) -> int:
     return 0
 
 
+def _keep_snapshot(snapshot: Mapping[str, Any]) -> None:
+    """No dashboard: the supervisor's snapshots are only kept (``last_snapshot``) for a live
+    page."""
+
+
 def _run_recorded(config: Config, options: RunOptions, run_dir: Path, recorder: RunRecorder
                   ) -> tuple[Outcome, str | None]:
     """The run itself, into ``recorder``: supervised, its metrics, figures and report; the
@@ -85,8 +99,10 @@ def _run_recorded(config: Config, options: RunOptions, run_dir: Path, recorder: 
     settings, duration = config.bench, config.scenario.duration_s
     recorder.write_config(to_yaml(config))
     dashboard = _dashboard(config, options.no_live)
+    snapshots = (dashboard.update if dashboard is not None
+                 else _keep_snapshot if options.live_page is not None else None)
     supervisor = Supervisor(config, settings, duration, recorder, options.faults,
-                            on_snapshot=dashboard.update if dashboard is not None else None)
+                            on_snapshot=snapshots)
 
     def on_sigint(signum: int, frame: FrameType | None) -> None:
         supervisor.interrupt()
@@ -94,17 +110,28 @@ def _run_recorded(config: Config, options: RunOptions, run_dir: Path, recorder: 
     def on_sigterm(signum: int, frame: FrameType | None) -> None:
         supervisor.interrupt("terminated by SIGTERM")
 
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    previous_term = signal.signal(signal.SIGTERM, on_sigterm)
-    try:
-        outcome = supervisor.run()
-    except BaseException:
-        if dashboard is not None:
-            dashboard.stop()
-        raise
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        signal.signal(signal.SIGTERM, previous_term)
+    with (options.live_page(run_dir, supervisor) if options.live_page is not None
+          else contextlib.nullcontext()):
+        previous = signal.signal(signal.SIGINT, on_sigint)
+        previous_term = signal.signal(signal.SIGTERM, on_sigterm)
+        try:
+            outcome = supervisor.run()
+        except BaseException:
+            if dashboard is not None:
+                dashboard.stop()
+            raise
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            signal.signal(signal.SIGTERM, previous_term)
+        return _finish(config, options, run_dir, recorder, supervisor, dashboard, outcome)
+
+
+def _finish(config: Config, options: RunOptions, run_dir: Path, recorder: RunRecorder,
+            supervisor: Supervisor, dashboard: Dashboard | None, outcome: Outcome
+            ) -> tuple[Outcome, str | None]:
+    """After the run: its metrics, the dashboard's last screen, the files finished, the
+    figures and the report."""
+    settings, duration = config.bench, config.scenario.duration_s
     metrics = bench_metrics(config, settings, duration, outcome, supervisor.kept_columns)
     if dashboard is not None:
         if supervisor.last_snapshot:

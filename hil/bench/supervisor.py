@@ -320,7 +320,9 @@ class Supervisor:
         if shm.pauses is not None:   # every block the run holds, for a cleanup after kill -9
             blocks.append(shm.pauses)
         self.event("started", rate_hz=settings.control_rate_hz, duration_s=self.duration_s,
-                   pids=dict(self._pids), shm=blocks, t0_monotonic=t0)
+                   pids=dict(self._pids), shm=blocks, t0_monotonic=t0,
+                   ring={"name": shm.ring, "width": shm.ring_width,
+                         "capacity": shm.ring_capacity})  # for a read-only peek (hil scope)
         self._watch(procs, conns)
 
     _pause_reader: HostPauses | None = None

@@ -10,10 +10,11 @@ from rich.console import Console
 from rich.table import Table
 
 from hil.cli.common import add_config, add_run_flags, cli_overrides, load, out_dir, progress
+from hil.cli.scope import add_web_flags, live_page, web_access
 from hil.config.checks import validate
 from hil.config.loader import to_data
 from hil.data.rundir import RunStatus, read_metrics
-from hil.errors import ControllerError
+from hil.errors import ConfigError, ControllerError
 
 SUMMARY_METRICS = (
     ("ticks", ""), ("duration_s", "s"), ("mse_window_s", "s"), ("mse_p", "m^2"),
@@ -52,13 +53,18 @@ def _metrics_table(metrics: dict[str, Any]) -> Table:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``hil run``: simulate without devices, or hand a bench config to the bench runner."""
+    page = web_access(args) if args.web else None   # before anything: a host, a token
     config = load(args, cli_overrides(args))
     faults = validate(config, args.fault)  # every config mistake stops here, before anything
+    if page is not None and not config.has_devices:
+        raise ConfigError("--web", "given with a bench config (with devices:): a simulation "
+                          "runs faster than real time, hil report draws it")
     if config.has_devices:
         from hil.bench.runner import RunOptions, run_bench
 
-        return run_bench(config, RunOptions(out=args.out, no_live=args.no_live,
-                                            no_figures=args.no_figures, faults=faults))
+        return run_bench(config, RunOptions(
+            out=args.out, no_live=args.no_live, no_figures=args.no_figures, faults=faults,
+            live_page=live_page(page) if page is not None else None))
     from hil.controllers import diagnostic_docs
     from hil.data.report import RunData, draw_figures
     from hil.sim.run import run_to_dir
@@ -91,4 +97,8 @@ def add_parser(sub: Any) -> None:
     add_run_flags(run)
     run.add_argument("--no-live", action="store_true", help="no live dashboard (bench runs)")
     run.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    run.add_argument("--web", action="store_true",
+                     help="serve a live scope of the bench run in a browser (prints its URL; "
+                          "pip install 'hil[web]')")
+    add_web_flags(run)
     run.set_defaults(handler=cmd_run)

@@ -1,0 +1,251 @@
+"""The live scope's Bokeh document, one per browser session: strip charts of any recorded
+column (a chooser per chart with the columns' names and units, several signals per chart, a
+time span), the vehicle on the reference path, the devices, the loop's timing, the events as
+they come, the time remaining, and a Stop button when the page holds the run's token.
+
+Every session streams the feed's new rows into one ``ColumnDataSource`` of every column
+(``ColumnDataSource.stream`` with a rollover of the longest span) ten times a second; the
+browser draws them. Models the tests read carry a ``name``: ``ticks``, ``chart0`` ...,
+``chooser0`` ..., ``span``, ``path``, ``status``, ``devices``, ``events``, ``stop``.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Mapping, Sequence
+from functools import partial
+from typing import Any
+
+from bokeh.document import Document
+from bokeh.layouts import column, row
+from bokeh.models.annotations import Legend, LegendItem
+from bokeh.models.ranges import DataRange1d
+from bokeh.models.sources import ColumnDataSource
+from bokeh.models.widgets import Button, Div, MultiChoice, Select
+from bokeh.palettes import Category10_10
+from bokeh.plotting import figure
+
+from hil.tick import LATENESS, actuators_in, device_latency_column
+from hil.web.access import Access
+from hil.web.feed import KEEP_S, Feed, RunState, labels
+
+UPDATE_MS = 100
+"""How often a session streams the new rows to its browser [ms] (10 updates a second)."""
+
+TEXT_EVERY = 5
+"""The status, devices and events are redrawn every this many updates (twice a second)."""
+
+SPANS_S = ("10", "30", "60", "120")
+"""The time spans a chart can show [s]."""
+
+EVENTS_SHOWN = 40
+"""Events listed on the page (the newest first)."""
+
+TOKEN_ARG = "token"
+"""The URL's query argument that carries the token."""
+
+
+def session_token(doc: Document) -> str | None:
+    """The token the page's URL carries (None without one)."""
+    request = getattr(doc.session_context, "request", None)
+    values = request.arguments.get(TOKEN_ARG) if request is not None else None
+    if not values:
+        return None
+    value = values[0]
+    return value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
+
+
+def default_charts(columns: Sequence[str]) -> list[list[str]]:
+    """What the three charts show at first: the cross-track and heading errors, then each of
+    the first two actuators' setpoint and feedback."""
+    charts = [[c for c in ("y_e", "psi_e") if c in columns]]
+    for actuator in actuators_in(columns)[:2]:
+        charts.append([actuator.setpoint, actuator.feedback])
+    while len(charts) < 3:
+        charts.append([c for c in ("u", "u_d") if c in columns])
+    return charts
+
+
+def _fmt(value: float | None, spec: str = ".3g", unit: str = "") -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    return f"{value:{spec}}{(' ' + unit) if unit else ''}"
+
+
+def status_html(name: str, state: RunState) -> str:
+    """The page's head line: the run, its status, its time, what remains, its timing."""
+    late = state.lateness_us
+    return (f"<b>hil scope: {html.escape(name)}</b> &mdash; {html.escape(state.status)}"
+            f" &nbsp; t = {_fmt(state.t, '.1f', 's')}"
+            f" &nbsp; remaining {_fmt(state.remaining_s, '.1f', 's')}"
+            f" &nbsp; rate {_fmt(state.rate_hz, '.0f', 'Hz')}"
+            f" &nbsp; ticks {'-' if state.tick is None else state.tick + 1}"
+            f"<br>loop: overruns {'-' if state.overruns is None else state.overruns},"
+            f" lateness p50 {_fmt(late.get('p50'), '.0f', 'us')},"
+            f" p99 {_fmt(late.get('p99'), '.0f', 'us')}, max {_fmt(late.get('max'), '.0f', 'us')}"
+            f" (last second), host pauses {state.host_pauses}")
+
+
+DEVICE_KEYS = (("state", "state", ""), ("latency_us", "latency", "us"),
+               ("latency_p50_us", "p50", "us"), ("latency_p99_us", "p99", "us"),
+               ("requests", "requests", ""), ("errors", "errors", ""),
+               ("retries", "retries", ""), ("timeouts", "timeouts", ""),
+               ("reconnects", "reconnects", ""))
+"""The devices table's columns: snapshot key, heading, unit."""
+
+
+def devices_html(devices: Mapping[str, Mapping[str, Any]]) -> str:
+    """The devices as a table: state, latency (last, p50, p99 over the last second), counters
+    (the whole run's; known only inside ``hil run --web``)."""
+    head = "".join(f"<th>{h}{f' [{u}]' if u else ''}</th>" for _, h, u in DEVICE_KEYS)
+    body = []
+    for name, device in devices.items():
+        cells = []
+        for key, _, _ in DEVICE_KEYS:
+            value = device.get(key)
+            if key == "state" and value is None:
+                value = "ok" if device.get("ok", True) else "fault"
+            text = (_fmt(float(value), ".0f") if isinstance(value, int | float)
+                    and not isinstance(value, bool) else "-" if value is None else str(value))
+            cells.append(f"<td>{html.escape(text)}</td>")
+        body.append(f"<tr><td><b>{html.escape(name)}</b></td>{''.join(cells)}</tr>")
+    return (f"<table style='border-spacing:8px 2px'><tr><th>device</th>{head}</tr>"
+            f"{''.join(body)}</table>")
+
+
+def event_line(event: Mapping[str, Any]) -> str:
+    """One event as a line: ``t = 12.00 s  fault_injected  target=rudder ...``."""
+    details = " ".join(f"{k}={v}" for k, v in event.items()
+                       if k not in ("kind", "t", "tick", "source", "monotonic_s", "pids", "shm",
+                                    "ring", "text"))
+    t = event.get("t")
+    when = f"t = {float(t):7.2f} s" if isinstance(t, int | float) else "t = -"
+    return (f"<div><code>{when}</code> <b>{html.escape(str(event.get('kind')))}</b> "
+            f"{html.escape(details[:300])}</div>")
+
+
+class Scope:
+    """One session's page (module docstring)."""
+
+    def __init__(self, doc: Document, feed: Feed, access: Access) -> None:
+        self.doc, self.feed = doc, feed
+        self.holds_token = access.holds_token(session_token(doc))
+        if access.token_required and not self.holds_token:
+            doc.add_root(Div(name="refused", text="This scope serves only the address it "
+                             "printed, with its token."))
+            return
+        self.columns = feed.columns
+        self.source = ColumnDataSource({c: [] for c in self.columns}, name="ticks")
+        rate = feed.state.rate_hz or 100.0
+        self.rollover = int(KEEP_S * rate)
+        rows, self.cursor = feed.rows_since(feed.count - int(float(SPANS_S[1]) * rate))
+        self.source.data = {c: rows[:, i] for i, c in enumerate(self.columns)}
+        self.events_cursor = 0
+        self.event_lines: list[str] = []
+        self.updates = 0
+        spans: list[str | tuple[Any, str]] = list(SPANS_S)
+        self.span = Select(title="time span [s]", value=SPANS_S[1], options=spans,
+                           name="span", width=120)
+        self.span.on_change("value", lambda attr, old, new: self._set_span(float(new)))
+        self.status = Div(name="status", text=status_html(feed.config.name, feed.state),
+                          sizing_mode="stretch_width")
+        self.charts: list[Any] = []
+        self.x_range = DataRange1d(follow="end", follow_interval=float(SPANS_S[1]),
+                                   range_padding=0.0)
+        choosers = []
+        options: list[str | tuple[str, str]] = list(labels(self.columns, feed.units))
+        for k, chosen in enumerate(default_charts(self.columns)):
+            fig = figure(name=f"chart{k}", height=210, sizing_mode="stretch_width",
+                         x_range=self.x_range,
+                         x_axis_label="t [s]", tools="pan,wheel_zoom,box_zoom,reset,save")
+            fig.add_layout(Legend(items=[], location="top_left"))
+            chooser = MultiChoice(name=f"chooser{k}", options=options, value=chosen,
+                                  title=f"chart {k + 1}: columns", sizing_mode="stretch_width")
+            chooser.on_change("value", partial(self._chosen, fig))
+            self._show(fig, chosen)
+            self.charts.append(fig)
+            choosers.append(chooser)
+        timing = figure(name="timing", height=180, sizing_mode="stretch_width",
+                        x_range=self.x_range, x_axis_label="t [s]",
+                        y_axis_label="[us]", title="loop lateness and device latency")
+        timing.add_layout(Legend(items=[], location="top_left"))
+        self.charts.append(timing)
+        self._show(timing, [LATENESS, *(device_latency_column(d) for d in feed.devices)])
+        path = figure(name="path", height=420, width=420, match_aspect=True,
+                      title="path: vehicle (blue) on the reference (dashed)",
+                      x_axis_label="y [m]", y_axis_label="x [m]")
+        ref_x, ref_y = feed.reference_path()
+        path.line(ref_y, ref_x, line_dash="dashed", color="black")
+        path.line("y", "x", source=self.source, color=Category10_10[0], line_width=2)
+        self.vehicle = ColumnDataSource({"x": [], "y": []}, name="vehicle")
+        path.scatter("y", "x", source=self.vehicle, size=10, color="red")
+        self.devices = Div(name="devices", text=devices_html(feed.state.devices))
+        self.events = Div(name="events", text="", height=260, width=520,
+                          styles={"overflow-y": "auto"})
+        controls: list[Any] = [self.span]
+        if self.holds_token and feed.stop is not None:
+            self.stop = Button(label="Stop the run (actuators safe first)", name="stop",
+                               button_type="danger", width=260)
+            self.stop.on_click(self._stop)
+            controls.append(self.stop)
+        strips = column([item for pair in zip(choosers, self.charts, strict=False)
+                         for item in pair] + [timing], sizing_mode="stretch_width")
+        side = column(path, Div(text="<b>devices</b>"), self.devices,
+                      Div(text="<b>events</b> (newest first)"), self.events)
+        doc.add_root(column(self.status, row(*controls), row(strips, side,
+                                                            sizing_mode="stretch_width"),
+                            sizing_mode="stretch_width"))
+        doc.title = f"hil scope: {feed.config.name}"
+        self._text()
+        doc.add_periodic_callback(self._update, UPDATE_MS)
+
+    def _show(self, fig: Any, chosen: Sequence[str]) -> None:
+        """Draw ``chosen`` columns in ``fig``, one line each, labelled with their units."""
+        units = self.feed.units
+        items, renderers = [], []
+        for k, name in enumerate(c for c in chosen if c in self.columns):
+            label = f"{name} [{units[name]}]" if units.get(name) else name
+            line = fig.line("t", name, source=self.source, line_width=1.5,
+                            color=Category10_10[k % len(Category10_10)], name=f"line:{name}")
+            renderers.append(line)
+            items.append(LegendItem(label=label, renderers=[line]))
+        fig.renderers = renderers
+        fig.legend[0].items = items
+        fig.yaxis.axis_label = ", ".join(sorted({f"[{units[c]}]" for c in chosen
+                                                 if units.get(c)}))
+
+    def _chosen(self, fig: Any, attr: str, old: list[str], new: list[str]) -> None:
+        self._show(fig, new)
+
+    def _set_span(self, span_s: float) -> None:
+        self.x_range.follow_interval = span_s
+
+    def _stop(self) -> None:
+        if self.holds_token and self.feed.stop is not None:
+            self.feed.stop()
+            self.stop.disabled = True
+            self.stop.label = "stopping: actuators safe first"
+
+    def _update(self) -> None:
+        rows, self.cursor = self.feed.rows_since(self.cursor)
+        if rows.shape[0]:
+            self.source.stream({c: rows[:, i] for i, c in enumerate(self.columns)},
+                               rollover=self.rollover)
+            i_x, i_y = self.columns.index("x"), self.columns.index("y")
+            self.vehicle.data = {"x": [rows[-1, i_x]], "y": [rows[-1, i_y]]}
+        self.updates += 1
+        if self.updates % TEXT_EVERY == 0:
+            self._text()
+
+    def _text(self) -> None:
+        feed = self.feed
+        self.status.text = status_html(feed.config.name, feed.state)
+        self.devices.text = devices_html(feed.state.devices)
+        new, self.events_cursor = feed.events_since(self.events_cursor)
+        if new:
+            self.event_lines[:0] = [event_line(e) for e in reversed(new[-EVENTS_SHOWN:])]
+            del self.event_lines[EVENTS_SHOWN:]
+            self.events.text = "".join(self.event_lines)
+        if feed.finished and self.holds_token and feed.stop is not None:
+            self.stop.disabled = True

@@ -1,0 +1,168 @@
+"""The live scope without a browser: the read-only peek into a ring, the feed of a run
+directory as its events grow, who may stop the run (the server's ``/stop`` over loopback), and
+the command line's refusals at start-up (a host other than loopback without a token, Bokeh
+missing)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import urllib.request
+from array import array
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from web_browser import post
+
+from hil.bench.layout import WORDS, row_layout
+from hil.config.loader import load_config
+from hil.errors import ConfigError
+from hil.realtime.shm import RowRing, WordBlock
+from hil.web.access import access, is_loopback
+from hil.web.feed import Feed
+from hil.web.ring import RingPeek
+
+pytestmark = pytest.mark.transport
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "bench_configs" / "v90_sm150.yaml"
+HIL = str(Path(sys.executable).with_name("hil"))
+
+
+def _row(width: int, k: int) -> array[float]:
+    return array("d", [float(k) + i / 1000 for i in range(width)])
+
+
+def test_the_peek_sees_the_rows_the_ring_holds_without_consuming_them() -> None:
+    with RowRing.create(3, 8) as ring:
+        peek = RingPeek(ring.name, 3, 8)
+        try:
+            for k in range(5):
+                ring.push(_row(3, k))
+            rows, seen = peek.since(0)
+            assert seen == 5 and rows[:, 0].tolist() == [0, 1, 2, 3, 4]
+            assert rows[2].tolist() == [2.0, 2.001, 2.002]
+            assert [r[0] for r in ring.drain()] == [0, 1, 2, 3, 4]   # the consumer's, whole
+            for k in range(5, 20):   # wrapped round twice: only the last capacity - 1 remain
+                ring.push(_row(3, k))
+                ring.drain()
+            rows, seen = peek.since(seen)
+            assert seen == 20 and rows[:, 0].tolist() == list(range(13, 20))
+            assert peek.since(seen)[0].shape == (0, 3)
+        finally:
+            peek.close()
+
+
+def _run_dir(tmp_path: Path, ring: RowRing, words: WordBlock, width: int) -> Path:
+    started = {"kind": "started", "tick": 0, "t": 0.0, "rate_hz": 100.0, "duration_s": 10.0,
+               "shm": ["state", "feedback", words.name, ring.name],
+               "ring": {"name": ring.name, "width": width, "capacity": ring.capacity}}
+    (tmp_path / "events.jsonl").write_text(json.dumps(started) + "\n")
+    return tmp_path
+
+
+@pytest.fixture
+def bench_blocks() -> Iterator[tuple[RowRing, WordBlock, int]]:
+    width = len(row_layout(load_config(CONFIG)))
+    with RowRing.create(width, 256) as ring, WordBlock.create(WORDS) as words:
+        yield ring, words, width
+
+
+def test_the_feed_follows_the_rows_the_overruns_and_the_events_as_they_grow(
+        tmp_path: Path, bench_blocks: tuple[RowRing, WordBlock, int]) -> None:
+    ring, words, width = bench_blocks
+    config = load_config(CONFIG)
+    names = row_layout(config).names
+    feed = Feed(_run_dir(tmp_path, ring, words, width), config)
+    try:
+        for k in range(50):
+            row = array("d", [0.0] * width)
+            row[names.index("tick")], row[names.index("t")] = k, k / 100
+            row[names.index("lateness_us")] = 10.0 * k
+            ring.push(row)
+        words.u[words.slot("overruns")] = 3
+        with open(tmp_path / "events.jsonl", "a") as f:   # one event, its line half written
+            f.write('{"kind": "fault_injected", "tick": 40, "t": 0.4, "fault": "drop_')
+        feed.poll()
+        assert feed.count == 50 and feed.state.t == pytest.approx(0.49)
+        assert feed.state.overruns == 3 and feed.state.remaining_s == pytest.approx(9.51)
+        assert feed.state.lateness_us["max"] == pytest.approx(490.0)
+        assert [e["kind"] for e in feed.events] == ["started"]
+        with open(tmp_path / "events.jsonl", "a") as f:
+            f.write('replies"}\n')
+        feed.poll()
+        new, cursor = feed.events_since(1)
+        assert [(e["kind"], e["fault"]) for e in new] == [("fault_injected", "drop_replies")]
+        rows, cursor = feed.rows_since(45)
+        assert rows[:, names.index("tick")].tolist() == [45, 46, 47, 48, 49] and cursor == 50
+    finally:
+        feed.close()
+
+
+def test_loopback_needs_no_token_and_another_interface_is_refused_without_one() -> None:
+    assert is_loopback("127.0.0.1") and is_loopback("localhost") and is_loopback("::1")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.0.5")
+    local = access(None, None, None)
+    assert local.host == "127.0.0.1" and not local.token_required
+    assert local.url().endswith(f"/?token={local.token}") and len(local.token) >= 16
+    with pytest.raises(ConfigError, match="'--host' must be the loopback interface"):
+        access("0.0.0.0", None, None)
+    remote = access("0.0.0.0", 8000, "a-long-token")
+    assert remote.token_required and remote.origins(8000) == ["0.0.0.0:8000"]
+
+
+
+
+@pytest.mark.timeout(30)
+def test_a_stop_request_is_carried_out_only_with_the_token(
+        tmp_path: Path, bench_blocks: tuple[RowRing, WordBlock, int]) -> None:
+    from hil.web.server import ScopeServer
+
+    ring, words, width = bench_blocks
+    stops: list[int] = []
+    feed = Feed(_run_dir(tmp_path, ring, words, width), load_config(CONFIG),
+                stop=lambda: stops.append(1))
+    with ScopeServer(feed, access(None, 0, None)) as server:
+        base = f"http://127.0.0.1:{server.port}"
+        assert post(f"{base}/stop") == 403 and post(f"{base}/stop?token=forged-one") == 403
+        assert stops == []
+        assert post(f"{base}/stop?token={server.access.token}") == 200 and stops == [1]
+        with urllib.request.urlopen(server.url, timeout=10) as page:   # the page itself
+            assert b"Bokeh" in page.read()
+
+
+@pytest.mark.timeout(30)
+def test_another_interface_without_a_token_is_refused_at_start_up(tmp_path: Path) -> None:
+    out = tmp_path / "never"
+    done = subprocess.run([HIL, "run", str(CONFIG), "--out", str(out), "--web", "--host",
+                           "0.0.0.0"], capture_output=True, text=True, timeout=20, cwd=ROOT)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--token" in lines[0] and "0.0.0.0" in lines[0], done.stderr
+    assert not out.exists()
+
+
+BLOCK_BOKEH = """
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name == "bokeh" or name.startswith("bokeh."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+sys.meta_path.insert(0, Block())
+from hil.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.timeout(30)
+def test_without_bokeh_web_names_the_extra_to_install(tmp_path: Path) -> None:
+    out = tmp_path / "never"
+    done = subprocess.run([sys.executable, "-c", BLOCK_BOKEH, "run", str(CONFIG), "--out",
+                           str(out), "--web"], capture_output=True, text=True, timeout=20,
+                          cwd=ROOT)
+    assert done.returncode == 2
+    assert done.stderr.strip() == ("hil: hil run --web needs the web extra (bokeh is not "
+                                   "installed): pip install 'hil[web]'"), done.stderr
+    assert not out.exists()

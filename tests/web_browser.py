@@ -1,0 +1,134 @@
+"""Headless Chromium driven by Selenium for the live scope's tests, and helpers that read the
+page as the browser holds it (its Bokeh document, the text it renders inside shadow roots)."""
+
+from __future__ import annotations
+
+import shutil
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, TypeVar
+
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMEDRIVER = Path("/usr/bin/chromedriver")
+
+FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-dev-shm-usage", "--window-size=1400,1000")
+"""Chromium's flags on this closed network (without the background-networking ones its
+connections are refused)."""
+
+
+def need_chromium() -> None:
+    """Skip, saying why, when Debian's chromium or chromium-driver is missing (``.ci/run``
+    installs both)."""
+    missing = [str(p) for p in (CHROMIUM, CHROMEDRIVER) if not p.exists()]
+    if missing:
+        pytest.skip(f"no headless browser: {', '.join(missing)} missing "
+                    "(apt-get install chromium chromium-driver; .ci/run does)")
+
+
+@contextmanager
+def chromium(profile: Path) -> Iterator[Any]:
+    """A headless Chromium with a fresh profile in ``profile``, quit on the way out."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    need_chromium()
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for flag in FLAGS:
+        options.add_argument(flag)
+    options.add_argument(f"--user-data-dir={profile}")
+    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
+    try:
+        driver.set_page_load_timeout(20)
+        yield driver
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+T = TypeVar("T")
+
+
+def poll(read: Callable[[], T], timeout_s: float, every_s: float = 0.05) -> T:
+    """``read()`` until it returns something true, or the last value after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    value = read()
+    while not value and time.monotonic() < deadline:
+        time.sleep(every_s)   # polling the browser, with a deadline
+        value = read()
+    return value
+
+
+DOC = "const doc = window.Bokeh && Bokeh.documents && Bokeh.documents[0];"
+
+LATEST_T = DOC + """
+if (!doc) return null;
+const src = doc.get_model_by_name('ticks');
+if (!src) return null;
+const data = src.data;
+const t = data instanceof Map ? data.get('t') : data['t'];
+return t && t.length ? Number(t[t.length - 1]) : null;
+"""
+"""The latest tick time [s] the browser's copy of the streamed rows holds."""
+
+HAS_MODEL = DOC + "return !!(doc && doc.get_model_by_name(arguments[0]));"
+
+CHART = DOC + """
+const fig = doc && doc.get_model_by_name(arguments[0]);
+if (!fig) return null;
+const legend = fig.center.find(m => m.items !== undefined);
+return {lines: fig.renderers.map(r => r.name),
+        legend: legend ? legend.items.map(i => i.label.value) : [],
+        yaxis: fig.left.map(a => a.axis_label)};
+"""
+"""A chart's lines (``line:COLUMN``), legend labels and y axis labels, as the browser has
+them."""
+
+CHOOSE = DOC + """
+const chooser = doc.get_model_by_name(arguments[0]);
+chooser.value = chooser.value.concat([arguments[1]]);
+return chooser.value;
+"""
+"""Add a column to a chooser (the value a click in its list sets)."""
+
+DEEP = """
+function walk(root, out) {
+  out.push(root);
+  root.querySelectorAll('*').forEach(e => { if (e.shadowRoot) walk(e.shadowRoot, out); });
+  return out;
+}
+const roots = walk(document, []);
+"""
+
+TEXT = DEEP + "return roots.map(r => (r.body || r).textContent || '').join(' ');"
+"""Every text the page renders, inside Bokeh's shadow roots too."""
+
+BUTTONS = DEEP + """
+return roots.flatMap(r => Array.from(r.querySelectorAll('button')))
+            .filter(b => b.textContent.includes(arguments[0]));
+"""
+"""The rendered buttons whose text holds the argument (Selenium elements, to click)."""
+
+
+def open_page(driver: Any, url: str, model: str = "ticks", timeout_s: float = 20.0) -> bool:
+    """Load ``url`` and wait until its Bokeh document holds ``model``."""
+    driver.get(url)
+    return bool(poll(lambda: driver.execute_script(HAS_MODEL, model), timeout_s))
+
+
+def post(url: str) -> int:
+    """POST an empty body to ``url``; the reply's status code (403 included)."""
+    try:
+        with urllib.request.urlopen(urllib.request.Request(url, data=b"", method="POST"),
+                                    timeout=5) as reply:
+            return int(reply.status)
+    except urllib.error.HTTPError as err:
+        return err.code
