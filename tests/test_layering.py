@@ -326,7 +326,10 @@ FUNCTION_IMPORTS: dict[str, tuple[str, frozenset[str]]] = {
     "hil/cli/compare.py": (_COMMAND, frozenset({"hil.sim.compare"})),
     "hil/cli/check.py": (_COMMAND, frozenset({"hil.bench.actuation", "controller.allocators"})),
     "hil/cli/report.py": (_COMMAND, frozenset({"hil.bench.rebuild", "hil.data.report",
-                                               "hil.sim.compare", "hil.campaign.sweep"})),
+                                               "hil.sim.compare", "hil.campaign.sweep",
+                                               "hil.web.views"})),
+    "hil/cli/view.py": (_COMMAND + "; Bokeh (the web extra) only when a page is served",
+                        frozenset({"hil.web.server", "hil.web.views"})),
     "hil/cli/export.py": (_COMMAND, frozenset({"hil.data.parquet_ticks",
                                                "hil.data.export_formats"})),
     "hil/data/export_formats.py": ("npTDMS and mcap are the optional `export` extra: each "

@@ -23,7 +23,7 @@ from web_browser import (
     CHART,
     CHOOSE,
     LATEST_T,
-    TEXT,
+    MODEL_TEXT,
     chromium,
     need_chromium,
     open_page,
@@ -38,8 +38,9 @@ pytestmark = [pytest.mark.bench, pytest.mark.timeout(150)]
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "bench_configs" / "v90_sm150.yaml"
 HIL = str(Path(sys.executable).with_name("hil"))
-FAULT_T = 5.0
-"""When the injected fault is due [s of the run]."""
+FAULT_T = 15.0
+"""When the injected fault is due [s of the run]: after the page is open (the scope and the
+browser start in ~6 s on a loaded 2-core machine)."""
 CHOSEN = "psi"
 """The column the test adds to the first chart (rad)."""
 
@@ -67,6 +68,8 @@ class Scene:
     err: str = ""
     run_dir: Path = Path()
     screenshot: Path = Path()
+    steps: list[tuple[str, float]] = field(default_factory=list)
+    """Each step and when it was done [s of the run], for a failure's diagnosis."""
 
 
 def _url(process: subprocess.Popen[str], timeout_s: float = 60.0) -> str:
@@ -102,7 +105,7 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
     seen = Scene(run_dir=tmp / "run", screenshot=tmp / "scope.png")
     run = subprocess.Popen(
         [HIL, "run", str(CONFIG), "--out", str(seen.run_dir), "--no-live", "--no-figures",
-         "--duration", "30", "--fault", f"rudder:drop_replies@t={FAULT_T:g}:n=1",
+         "--duration", "45", "--fault", f"rudder:drop_replies@t={FAULT_T:g}:n=1",
          "--web", "--port", "0"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     scope: subprocess.Popen[str] | None = None
@@ -115,13 +118,26 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                  cwd=ROOT)
         scope_url = _url(scope)
+        t0 = float(started["t0_monotonic"])
+
+        def step(name: str) -> None:
+            seen.steps.append((name, round(time.monotonic() - t0, 2)))
+
+        step("scope started")
         with chromium(tmp / "profile") as driver:
+            step("browser started")
             assert open_page(driver, seen.url)
+            step("page open")
             seen.latest, seen.reads_apart_s = _read_twice(driver)
+            step("read twice")
             driver.execute_script(CHOOSE, "chooser0", CHOSEN)
             seen.chart = poll(lambda: (lambda c: c if c and f"line:{CHOSEN}" in c["lines"]
                                        else None)(driver.execute_script(CHART, "chart0")), 5.0)
-            text = poll(lambda: "fault_injected" in driver.execute_script(TEXT), 15.0)
+            step("column chosen")
+            assert time.monotonic() < t0 + FAULT_T, f"the page was ready too late: {seen.steps}"
+            text = poll(lambda: "fault_injected" in driver.execute_script(MODEL_TEXT, "events"),
+                        FAULT_T + 5.0)
+            step("fault seen")
             if text:
                 seen.fault_seen_after_s = time.monotonic() - (started["t0_monotonic"] + FAULT_T)
             seen.fault_event = next((e for e in read_events(seen.run_dir / "events.jsonl")
@@ -134,6 +150,7 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
                 "return !!Bokeh.documents[0].get_model_by_name('stop');"))
             seen.forged = [post(base + "/stop"), post(base + "/stop?token=not-the-token")]
             seen.running_after_forged = run.poll() is None
+            step("forged")
             # the read-only scope of hil scope, attached through the run directory
             scope_base, scope_token = scope_url.split("/?token=")
             assert open_page(driver, scope_url)
@@ -141,6 +158,7 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
             seen.scope_buttons = len(driver.execute_script(BUTTONS, "Stop"))
             seen.scope_stop_code = post(f"{scope_base}/stop?token={scope_token}")
             seen.stops_before_click = _stops(seen.run_dir)
+            step("scope read")
             # the Stop button of the page that holds the token
             assert open_page(driver, seen.url)
             buttons = poll(lambda: driver.execute_script(BUTTONS, "Stop"), 10.0)
@@ -151,6 +169,7 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
         scope.communicate(timeout=20)
         seen.scope_code = scope.returncode
     finally:
+        print(seen)   # shown with a failing test's output: what the browser saw, in order
         for process in (run, scope):
             if process is not None and process.poll() is None:
                 process.kill()

@@ -92,6 +92,12 @@ return {lines: fig.renderers.map(r => r.name),
 """A chart's lines (``line:COLUMN``), legend labels and y axis labels, as the browser has
 them."""
 
+MODEL_TEXT = DOC + """
+const model = doc && doc.get_model_by_name(arguments[0]);
+return model ? model.text : '';
+"""
+"""The text of a Div as the browser's document holds it (what it renders)."""
+
 CHOOSE = DOC + """
 const chooser = doc.get_model_by_name(arguments[0]);
 chooser.value = chooser.value.concat([arguments[1]]);
@@ -132,3 +138,25 @@ def post(url: str) -> int:
             return int(reply.status)
     except urllib.error.HTTPError as err:
         return err.code
+
+
+SOURCE_LENGTHS = DOC + """
+const out = {};
+if (!doc) return out;
+for (const model of doc._all_models.values()) {
+  if (model.type === 'ColumnDataSource' && model.name) {
+    const data = model.data;
+    const keys = data instanceof Map ? Array.from(data.keys()) : Object.keys(data);
+    const first = keys.length ? (data instanceof Map ? data.get(keys[0]) : data[keys[0]]) : [];
+    out[model.name] = first.length;
+  }
+}
+return out;
+"""
+"""Each named data source of the browser's document and its number of rows."""
+
+NETWORK = """
+return performance.getEntriesByType('resource').map(e => e.name)
+  .filter(n => n.startsWith('http:') || n.startsWith('https:'));
+"""
+"""Every resource the page fetched over the network."""

@@ -1,4 +1,5 @@
-"""The ``hil`` command line: run, scope, compare, check, report, export, emulate, probe, sweep.
+"""The ``hil`` command line: run, scope, view, compare, check, report, export, emulate, probe,
+sweep.
 
 Every command that takes a CONFIG accepts ``--set KEY=VALUE`` (repeatable). A mistake the user
 can make ends as one sentence on stderr and the error's exit code (config 2, device 3, safety
@@ -14,7 +15,19 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from hil.cli import check, compare, emulate, export, probe, report, run, schema, scope, sweep
+from hil.cli import (
+    check,
+    compare,
+    emulate,
+    export,
+    probe,
+    report,
+    run,
+    schema,
+    scope,
+    sweep,
+    view,
+)
 from hil.cli.common import error, import_working_directory, installed_version, run_handler
 
 __all__ = ["build_parser", "main"]
@@ -26,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="hil", description="Hardware-in-the-loop bench for AUV path following.")
     parser.add_argument("--version", action="version", version=f"hil {installed_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for command in (run, scope, compare, check, schema, report, export, emulate, probe, sweep):
+    for command in (run, scope, view, compare, check, schema, report, export, emulate, probe,
+                    sweep):
         command.add_parser(sub)
     return parser
 

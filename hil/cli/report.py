@@ -10,6 +10,7 @@ from typing import Any
 
 from hil.data.rundir import METRICS_FILE, TICKS_FILE, TICKS_PARQUET, ticks_path
 from hil.errors import ConfigError
+from hil.web.access import WebNotInstalled
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -22,6 +23,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     from hil.sim.compare import COMPARISON_FILE, redraw_comparison
 
     run_dir = Path(args.run_dir)
+    if args.html:
+        return _html(run_dir)
     written: list[Path] = []
     if (run_dir / COMPARISON_FILE).is_file():
         written += redraw_comparison(run_dir)  # one run's own: hil report RUN_DIR/NAME
@@ -46,6 +49,20 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+HTML_FILE = "report.html"
+"""``hil report DIR --html``'s file, in DIR."""
+
+
+def _html(directory: Path) -> int:
+    """``hil report DIR --html``: one self-contained HTML file of DIR's interactive view."""
+    try:
+        from hil.web.views import write_html
+    except ImportError as err:
+        raise WebNotInstalled("hil report --html", err.name or "bokeh") from None
+    print(write_html(directory, directory / HTML_FILE))
+    return 0
+
+
 def _optional(module: str) -> Any:
     try:
         return importlib.import_module(module)
@@ -58,4 +75,7 @@ def add_parser(sub: Any) -> None:
     report = sub.add_parser("report", help="(re)draw the figures of a run directory (and "
                             "rebuild the metrics of a killed run)")
     report.add_argument("run_dir", metavar="RUN_DIR", help="a run or comparison directory")
+    report.add_argument("--html", action="store_true",
+                        help=f"write {HTML_FILE}: the interactive figures in one self-contained "
+                             "file that opens with no network (pip install 'hil[web]')")
     report.set_defaults(handler=cmd_report)

@@ -4,9 +4,9 @@ time span), the vehicle on the reference path, the devices, the loop's timing, t
 they come, the time remaining, and a Stop button when the page holds the run's token.
 
 Every session streams the feed's new rows into one ``ColumnDataSource`` of every column
-(``ColumnDataSource.stream`` with a rollover of the longest span) ten times a second; the
-browser draws them. Models the tests read carry a ``name``: ``ticks``, ``chart0`` ...,
-``chooser0`` ..., ``span``, ``path``, ``status``, ``devices``, ``events``, ``stop``.
+(``ColumnDataSource.stream``, its rollover the chosen span: the browser holds and draws no more
+than the charts show) ten times a second. Models the tests read carry a ``name``: ``ticks``,
+``chart0`` ..., ``chooser0`` ..., ``span``, ``path``, ``status``, ``devices``, ``events``, ``stop``.
 """
 
 from __future__ import annotations
@@ -136,11 +136,16 @@ class Scope:
                              "printed, with its token."))
             return
         self.columns = feed.columns
-        self.source = ColumnDataSource({c: [] for c in self.columns}, name="ticks")
-        rate = feed.state.rate_hz or 100.0
-        self.rollover = int(KEEP_S * rate)
-        rows, self.cursor = feed.rows_since(feed.count - int(float(SPANS_S[1]) * rate))
-        self.source.data = {c: rows[:, i] for i, c in enumerate(self.columns)}
+        self.shown: dict[int, list[str]] = {}
+        """The columns each chart draws (by the chart's id)."""
+        self.base = ["t", "x", "y", LATENESS, *(device_latency_column(d) for d in feed.devices)]
+        self.streamed: list[str] = []
+        """The columns the browser holds: those the charts draw, the path's, the timing's
+        (a column chosen later is loaded with its history)."""
+        self.source = ColumnDataSource({}, name="ticks")
+        self.rate = feed.state.rate_hz or 100.0
+        self.rollover = 0
+        self.cursor = 0
         self.events_cursor = 0
         self.event_lines: list[str] = []
         self.updates = 0
@@ -204,7 +209,13 @@ class Scope:
         """Draw ``chosen`` columns in ``fig``, one line each, labelled with their units."""
         units = self.feed.units
         items, renderers = [], []
-        for k, name in enumerate(c for c in chosen if c in self.columns):
+        chosen = [c for c in chosen if c in self.columns]
+        self.shown[id(fig)] = chosen
+        wanted = list(dict.fromkeys([*self.base, *(c for cs in self.shown.values() for c in cs)]))
+        if set(wanted) - set(self.streamed):
+            self.streamed = wanted
+            self._load(float(self.span.value))
+        for k, name in enumerate(chosen):
             label = f"{name} [{units[name]}]" if units.get(name) else name
             line = fig.line("t", name, source=self.source, line_width=1.5,
                             color=Category10_10[k % len(Category10_10)], name=f"line:{name}")
@@ -218,8 +229,20 @@ class Scope:
     def _chosen(self, fig: Any, attr: str, old: list[str], new: list[str]) -> None:
         self._show(fig, new)
 
+    def _load(self, span_s: float) -> None:
+        """Keep ``span_s`` of rows in the browser (the rollover), starting with the feed's
+        last ``span_s``: the browser draws no more than the chart shows."""
+        self.rollover = max(10, min(int(KEEP_S * self.rate), int(span_s * self.rate)))
+        rows, self.cursor = self.feed.rows_since(self.feed.count - self.rollover)
+        self.source.data = self._columns(rows)
+
+    def _columns(self, rows: Any) -> dict[str, Any]:
+        index = self.columns.index
+        return {c: rows[:, index(c)] for c in self.streamed}
+
     def _set_span(self, span_s: float) -> None:
         self.x_range.follow_interval = span_s
+        self._load(span_s)
 
     def _stop(self) -> None:
         if self.holds_token and self.feed.stop is not None:
@@ -230,8 +253,7 @@ class Scope:
     def _update(self) -> None:
         rows, self.cursor = self.feed.rows_since(self.cursor)
         if rows.shape[0]:
-            self.source.stream({c: rows[:, i] for i, c in enumerate(self.columns)},
-                               rollover=self.rollover)
+            self.source.stream(self._columns(rows), rollover=self.rollover)
             i_x, i_y = self.columns.index("x"), self.columns.index("y")
             self.vehicle.data = {"x": [rows[-1, i_x]], "y": [rows[-1, i_y]]}
         self.updates += 1

@@ -1,7 +1,8 @@
-"""The live scope's server: Bokeh's server on its own thread and Tornado loop, bound to the
-:class:`~hil.web.access.Access`'s host and port, accepting websockets only from its own
-origin; it polls the :class:`~hil.web.feed.Feed` ten times a second and serves one
-:class:`~hil.web.page.Scope` per browser session.
+"""The pages' server (:class:`PageServer`): Bokeh's server on its own thread and Tornado
+loop, bound to the :class:`~hil.web.access.Access`'s host and port, accepting websockets only
+from its own origin. The live scope (:class:`ScopeServer`) polls its
+:class:`~hil.web.feed.Feed` ten times a second and serves one :class:`~hil.web.page.Scope` per
+browser session; ``hil view`` serves :func:`hil.web.views.view_document`.
 
 ``POST /stop?token=TOKEN`` asks the run to stop, as the page's Stop button does (Ctrl-C's
 orderly stop: the actuators safe first); without the token it is refused with 403.
@@ -14,7 +15,8 @@ import contextlib
 import logging
 import socket
 import threading
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, Self
 
 from bokeh.application import Application
 from bokeh.application.handlers.function import FunctionHandler
@@ -59,12 +61,18 @@ def free_port(host: str) -> int:
         return int(s.getsockname()[1])
 
 
-class ScopeServer:
-    """The scope for ``feed`` served at ``access``; :meth:`start` returns once it listens
-    (an ``OSError`` when it cannot), :meth:`stop` ends it and its thread."""
+class PageServer:
+    """Bokeh's server for the documents ``make(doc)`` builds, at ``access``, on a thread and a
+    Tornado loop of its own; ``poll()`` (if given) runs on that loop every ``UPDATE_MS``.
+    :meth:`start` returns once it listens (an ``OSError`` when it cannot), :meth:`stop` ends
+    it and its thread."""
 
-    def __init__(self, feed: Feed, access: Access) -> None:
-        self.feed, self.access = feed, access
+    def __init__(self, make: Callable[[Document], None], access: Access,
+                 extra_patterns: Sequence[tuple[str, type, dict[str, Any]]] = (),
+                 poll: Callable[[], None] | None = None) -> None:
+        self.make, self.access = make, access
+        self.extra_patterns = list(extra_patterns)
+        self.poll = poll
         self.port = access.port
         self._loop: IOLoop | None = None
         self._thread: threading.Thread | None = None
@@ -76,24 +84,20 @@ class ScopeServer:
         """The page's address, with the token."""
         return self.access.url(self.port)
 
-    def start(self) -> ScopeServer:
+    def start(self) -> Self:
         """Listen, on a thread of its own; returns self."""
         self.port = self.access.port or free_port(self.access.host)
         for name in ("bokeh", "tornado"):   # the server's own log lines stay out of the run's
             logging.getLogger(name).setLevel(logging.ERROR)
-        self._thread = threading.Thread(target=self._serve, name="hil-scope", daemon=True)
+        self._thread = threading.Thread(target=self._serve, name="hil-page", daemon=True)
         self._thread.start()
         if not self._ready.wait(START_TIMEOUT_S):
-            raise OSError(f"the scope did not listen on {self.access.host}:{self.port} within "
+            raise OSError(f"the page did not listen on {self.access.host}:{self.port} within "
                           f"{START_TIMEOUT_S:g} s")
         if self._error is not None:
             self._thread.join()
-            raise OSError(f"cannot serve the scope on {self.access.host}:{self.port} "
-                          f"({self._error})")
+            raise OSError(f"cannot serve on {self.access.host}:{self.port} ({self._error})")
         return self
-
-    def _make(self, doc: Document) -> None:
-        Scope(doc, self.feed, self.access)
 
     def _serve(self) -> None:
         loop = asyncio.new_event_loop()
@@ -103,21 +107,22 @@ class ScopeServer:
         try:
             try:
                 server = Server(
-                    {"/": Application(FunctionHandler(self._make))}, io_loop=io_loop,
+                    {"/": Application(FunctionHandler(self.make))}, io_loop=io_loop,
                     address=self.access.host, port=self.port,
                     allow_websocket_origin=self.access.origins(self.port),
-                    extra_patterns=[(STOP_PATH, StopHandler,
-                                     {"feed": self.feed, "access": self.access})])
+                    extra_patterns=self.extra_patterns)
                 server.start()
             except (OSError, RuntimeError) as err:
                 self._error = err
                 return
-            poll = PeriodicCallback(self.feed.poll, UPDATE_MS)
-            poll.start()
+            poll = PeriodicCallback(self.poll, UPDATE_MS) if self.poll is not None else None
+            if poll is not None:
+                poll.start()
             self._loop = io_loop
             self._ready.set()
             io_loop.start()
-            poll.stop()
+            if poll is not None:
+                poll.stop()
         finally:
             if server is not None:
                 with contextlib.suppress(Exception):
@@ -137,18 +142,30 @@ class ScopeServer:
         if self._thread is not None:
             self._thread.join(START_TIMEOUT_S)
             self._thread = None
-        self.feed.close()
 
-    def __enter__(self) -> ScopeServer:
+    def __enter__(self) -> Self:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
 
-def serve(feed: Feed, access: Access) -> ScopeServer:
-    """Start the scope for ``feed`` at ``access``."""
-    return ScopeServer(feed, access).start()
+class ScopeServer(PageServer):
+    """The live scope of ``feed`` (module docstring), with its ``/stop``."""
+
+    def __init__(self, feed: Feed, access: Access) -> None:
+        super().__init__(lambda doc: self._session(doc), access,
+                         [(STOP_PATH, StopHandler, {"feed": feed, "access": access})],
+                         poll=feed.poll)
+        self.feed = feed
+
+    def _session(self, doc: Document) -> None:
+        Scope(doc, self.feed, self.access)
+
+    def stop(self) -> None:
+        """Stop serving, then unmap the run's shared memory."""
+        super().stop()
+        self.feed.close()
 
 
-__all__ = ["STOP_PATH", "ScopeServer", "serve"]
+__all__ = ["STOP_PATH", "PageServer", "ScopeServer"]
