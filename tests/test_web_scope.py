@@ -87,8 +87,8 @@ def _url(process: subprocess.Popen[str], timeout_s: float = 60.0) -> str:
 
 def _read_twice(driver: Any) -> tuple[tuple[float | None, float | None], float]:
     poll(lambda: driver.execute_script(LATEST_T), 10.0)
-    first_at = time.monotonic()
     first = driver.execute_script(LATEST_T)
+    first_at = time.monotonic()   # when each reading came back (a script call can take 0.3 s)
     time.sleep(1.0)   # the measured interval itself: two readings a second apart
     second = driver.execute_script(LATEST_T)
     return (first, second), time.monotonic() - first_at

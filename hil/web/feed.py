@@ -37,6 +37,9 @@ EVENTS_KEPT = 500
 STATS_S = 1.0
 """The window of the lateness and latency figures while the run goes on [s]."""
 
+MIN_POLL_S = 0.02
+"""The shortest time between two polls of the run's files and memory [s]."""
+
 QUIET = frozenset({"process_started"})
 """Event kinds the page leaves out (start-up detail)."""
 
@@ -99,12 +102,22 @@ class Feed:
         self._ring_count = 0
         self._events_at = 0
         self._partial = b""
+        self._polled_at = -math.inf
         self._i_t, self._i_tick = self.columns.index("t"), self.columns.index("tick")
 
     # -- polling -----------------------------------------------------------------------------
 
+    def refresh(self) -> None:
+        """:meth:`poll`, unless that was less than :data:`MIN_POLL_S` ago: the server's loop
+        refreshes, and each session before its update (a tick reaches the browser one update
+        period after it is pushed, not two)."""
+        now = time.monotonic()
+        if now - self._polled_at >= MIN_POLL_S:
+            self.poll()
+
     def poll(self) -> None:
         """Take in what the run published since the last poll."""
+        self._polled_at = time.monotonic()
         self._read_events()
         if self._ring is not None:
             rows, self._ring_count = self._ring.since(self._ring_count)
@@ -236,19 +249,6 @@ class Feed:
         for block in (self._ring, self._words):
             if block is not None:
                 block.close()
-
-
-def wait_started(feed: Feed, timeout_s: float, alive: Callable[[], bool] = lambda: True,
-                 poll_s: float = 0.1) -> bool:
-    """Poll ``feed`` until its run has started (True), ``alive()`` turns false or ``timeout_s``
-    passes (False)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and alive():
-        feed.poll()
-        if feed.started is not None:
-            return True
-        time.sleep(poll_s)   # polling the run directory, with a deadline
-    return False
 
 
 def labels(columns: Sequence[str], units: Mapping[str, str]) -> list[tuple[str, str]]:

@@ -251,6 +251,7 @@ class Scope:
             self.stop.label = "stopping: actuators safe first"
 
     def _update(self) -> None:
+        self.feed.refresh()
         rows, self.cursor = self.feed.rows_since(self.cursor)
         if rows.shape[0]:
             self.source.stream(self._columns(rows), rollover=self.rollover)

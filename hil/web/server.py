@@ -156,7 +156,7 @@ class ScopeServer(PageServer):
     def __init__(self, feed: Feed, access: Access) -> None:
         super().__init__(lambda doc: self._session(doc), access,
                          [(STOP_PATH, StopHandler, {"feed": feed, "access": access})],
-                         poll=feed.poll)
+                         poll=feed.refresh)
         self.feed = feed
 
     def _session(self, doc: Document) -> None:
