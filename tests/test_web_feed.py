@@ -92,9 +92,18 @@ def test_the_feed_follows_the_rows_the_overruns_and_the_events_as_they_grow(
         assert [e["kind"] for e in feed.events] == ["started"]
         with open(tmp_path / "events.jsonl", "a") as f:
             f.write('replies"}\n')
+            f.write(json.dumps({"kind": "device_state", "tick": 0, "t": 0.0,
+                                "device": "propeller", "status_word": "0xFB37",
+                                "operation_enabled": True, "fault": False}) + "\n")
+            f.write(json.dumps({"kind": "device_error", "tick": 41, "t": 0.41,
+                                "device": "rudder", "error": "timeout", "consecutive": 2})
+                    + "\n")
         feed.poll()
+        assert feed.state.devices["propeller"]["status"] == "0xFB37 operation enabled"
+        assert feed.state.devices["rudder"]["state"] == "error (2 in a row)"
         new, cursor = feed.events_since(1)
-        assert [(e["kind"], e["fault"]) for e in new] == [("fault_injected", "drop_replies")]
+        assert [e["kind"] for e in new] == ["fault_injected", "device_state", "device_error"]
+        assert new[0]["fault"] == "drop_replies"
         rows, cursor = feed.rows_since(45)
         assert rows[:, names.index("tick")].tolist() == [45, 46, 47, 48, 49] and cursor == 50
     finally:

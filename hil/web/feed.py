@@ -66,6 +66,28 @@ class RunState:
         return max(0.0, self.duration_s - self.t)
 
 
+DEVICE_EVENTS = frozenset({"device_state", "device_error", "device_recovered",
+                           "device_reconnected"})
+"""The events that say how a device is (its status word decoded, its errors, reconnects)."""
+
+
+def device_news(event: Mapping[str, Any]) -> dict[str, Any]:
+    """What a device event says of its device, as the page's devices table shows it:
+    ``status`` (a drive's status word decoded: operation enabled, fault), ``state``, and
+    ``reconnects``."""
+    kind = event.get("kind")
+    if kind == "device_state":
+        words = ["fault" if event.get("fault") else
+                 "operation enabled" if event.get("operation_enabled") else "not enabled"]
+        return {"status": f"{event.get('status_word')} {words[0]}",
+                "state": "fault" if event.get("fault") else "ok"}
+    if kind == "device_error":
+        return {"state": f"error ({event.get('consecutive')} in a row)"}
+    if kind == "device_recovered":
+        return {"state": "ok"}
+    return {"reconnects": event.get("reconnects")}
+
+
 def _pct(values: np.ndarray, q: float) -> float | None:
     values = values[np.isfinite(values)]
     return float(np.percentile(values, q)) if values.size else None
@@ -103,6 +125,7 @@ class Feed:
         self._events_at = 0
         self._partial = b""
         self._polled_at = -math.inf
+        self._device_news: dict[str, dict[str, Any]] = {}
         self._i_t, self._i_tick = self.columns.index("t"), self.columns.index("tick")
 
     # -- polling -----------------------------------------------------------------------------
@@ -151,6 +174,8 @@ class Feed:
             self.state.status = f"finished: {event.get('status')}"
             if event.get("reason"):
                 self.state.status += f" ({event['reason']})"
+        elif kind in DEVICE_EVENTS and event.get("device") in self.devices:
+            self._device_news.setdefault(str(event["device"]), {}).update(device_news(event))
         elif kind == "stop_requested" and not self.finished:
             self.state.status = "stopping"
         if kind in QUIET:
@@ -208,6 +233,7 @@ class Feed:
             finite = lat[np.isfinite(lat)]
             device = {k: v for k, v in dict(counters.get(name) or {}).items()
                       if not k.startswith("latency")}
+            device.update(self._device_news.get(name, {}))
             device.update({"latency_us": float(finite[-1]) if finite.size else None,
                            "latency_p50_us": _pct(lat, 50), "latency_p99_us": _pct(lat, 99)})
             state.devices[name] = device

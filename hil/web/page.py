@@ -87,7 +87,8 @@ def status_html(name: str, state: RunState) -> str:
             f" (last second), host pauses {state.host_pauses}")
 
 
-DEVICE_KEYS = (("state", "state", ""), ("latency_us", "latency", "us"),
+DEVICE_KEYS = (("state", "state", ""), ("status", "status word", ""),
+               ("latency_us", "latency", "us"),
                ("latency_p50_us", "p50", "us"), ("latency_p99_us", "p99", "us"),
                ("requests", "requests", ""), ("errors", "errors", ""),
                ("retries", "retries", ""), ("timeouts", "timeouts", ""),
