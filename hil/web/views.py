@@ -1,7 +1,7 @@
 """Runs, comparisons and campaigns as interactive Bokeh layouts, for ``hil view DIR`` (served)
 and ``hil report DIR --html`` (one self-contained file).
 
-- a run directory: the path, the following errors, the inputs against their limits, each
+- a run directory: the path, the following errors, the inputs (applied and demanded), each
   actuator's setpoint and feedback, and the metrics;
 - a comparison directory (``comparison.json``): the runs overlaid, one colour each, and
   Table 1 (ours beside the paper's);
@@ -11,7 +11,7 @@ and ``hil report DIR --html`` (one self-contained file).
 
 Curves are reduced to :data:`hil.data.report.MAX_POINTS` points each (min/max envelope, spikes
 kept). Models the tests read carry a ``name``: ``path``, ``errors``, ``inputs``,
-``actuators``, ``metrics``, ``table1``, ``summary``, ``scatter``.
+``actuator:NAME``, ``metrics``, ``table1``, ``summary``, ``scatter``.
 """
 
 from __future__ import annotations
@@ -123,11 +123,11 @@ def runs_layout(runs: Sequence[RunData], title: str) -> LayoutDOM:
     t0 = figure().x_range
     charts = [_time_chart(name, chart_title, runs, curves, t0)
               for name, chart_title, curves in CURVES]
-    pairs = [(a.setpoint, a.unit) for a in actuators_in(runs[0].columns)]
-    pairs += [(a.feedback, a.unit) for a in actuators_in(runs[0].columns)]
-    if pairs:
-        charts.append(_time_chart("actuators", "actuators: setpoint and feedback", runs,
-                                  pairs, t0))
+    for actuator in actuators_in(runs[0].columns):   # one chart each: their units differ
+        charts.append(_time_chart(f"actuator:{actuator.actuator}",
+                                  f"{actuator.label}: setpoint and feedback", runs,
+                                  [(actuator.setpoint, actuator.unit),
+                                   (actuator.feedback, actuator.unit)], t0))
     head = Div(text=f"<h2>{title}</h2>")
     return column(head, row(column(*charts, sizing_mode="stretch_width"),
                             column(path, metrics_table(runs)), sizing_mode="stretch_width"),
