@@ -25,6 +25,7 @@ imported, so ``hil`` imports without optional backends and a missing package is 
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -41,6 +42,7 @@ from drivers.plugins import backend_class as backend_class
 from drivers.plugins import emulator_class as emulator_class
 from drivers.plugins import refresh as refresh
 from drivers.plugins import registered as registered
+from drivers.profile import with_profile
 from drivers.schema import build
 
 SERIAL_BACKEND = "feetech"
@@ -162,6 +164,9 @@ def device_options(name: str, url: str, section: Mapping[str, Any]) -> DeviceOpt
     options_cls = getattr(emulator_cls, "Options", None)
     backend = driver_class(url, name, raw if options_cls is None else None)
     options = _options(backend, driver_section, key)
+    if options_cls is not None:   # a profile's values under the section's own
+        raw = with_profile(raw, backend.model, f"{key}.emulator",
+                           {f.name for f in dataclasses.fields(options_cls)})
     derived: Mapping[str, str] = getattr(emulator_cls, "DERIVED", {})
     emulator: object = dict(raw or {}) if options_cls is None else build(
         options_cls, raw, f"{key}.emulator",

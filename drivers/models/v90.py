@@ -12,6 +12,8 @@ Model, per time step ``dt`` [s] (integrated in sub-steps of at most 1 ms):
 - RFG: the setpoint, limited to ``max_speed_rad_s`` (p1082), is followed at
   ``max_speed / ramp_up_s`` (p1120) when speeding up and ``max_speed / ramp_down_s`` (p1121)
   when slowing down; ramp times of 0 pass the setpoint straight through.
+- Dead time: a speed setpoint reaches the RFG ``dead_time_s`` after the step that received it
+  (the drive's own setpoint channel; 0 by default: at once).
 - Speed loop: the closed loop is a first-order lag with ``speed_time_constant_s``, discretised
   exactly; the torque it needs, ``J dn/dt + load(n) + b n``, is limited to ``max_torque_nm``
   (then the acceleration is what the limited torque gives). Pulses off: the shaft coasts under
@@ -26,6 +28,7 @@ Model, per time step ``dt`` [s] (integrated in sub-steps of at most 1 ms):
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
@@ -73,6 +76,7 @@ class V90Params:
     overspeed_factor: float = 1.15               # F07901 above factor * max speed
     tolerance_factor: float = 0.02               # ZSW1 bit 8 band, fraction of max speed
     standstill_factor: float = 0.005             # pulses off after OFF1 below this fraction
+    dead_time_s: float = 0.0                     # setpoint channel delay
 
     @property
     def overspeed_rad_s(self) -> float:
@@ -102,6 +106,18 @@ class V90Drive:
         self._ack_prev = False
         self.sto_active = False
         """Safe torque off active (the STO terminals open): held in "switching on inhibited"."""
+        self._clock = 0.0             # the drive's own time [s], for the dead time
+        self._delayed: deque[tuple[float, float]] = deque()   # (due [s], setpoint [rad/s])
+        self._delayed_sp = 0.0
+
+    def _delay(self, dt: float, setpoint_rad_s: float) -> float:
+        """The setpoint received ``dead_time_s`` ago [rad/s], ``setpoint_rad_s`` now received
+        and ``dt`` [s] elapsing."""
+        self._delayed.append((self._clock + self.p.dead_time_s, setpoint_rad_s))
+        self._clock += max(dt, 0.0)
+        while self._delayed and self._delayed[0][0] <= self._clock + 1e-12:
+            self._delayed_sp = self._delayed.popleft()[1]
+        return self._delayed_sp
 
     # -- faults ---------------------------------------------------------------------------------
 
@@ -143,6 +159,8 @@ class V90Drive:
     def step(self, dt: float, stw1: int, setpoint_rad_s: float, link_ok: bool = True) -> int:
         """Advance ``dt`` [s] with control word ``stw1`` and speed setpoint [rad/s]; returns ZSW1.
         ``link_ok`` is the PLC's view of its controller's sign of life (clears F01910)."""
+        if self.p.dead_time_s > 0.0:
+            setpoint_rad_s = self._delay(dt, setpoint_rad_s)
         if stw1 & pd.STW1_CONTROL_BY_PLC:
             self._stw1 = stw1
             self.setpoint_rad_s = setpoint_rad_s

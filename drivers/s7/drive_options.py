@@ -32,6 +32,10 @@ class V90DriveOptions:
     max_torque_nm: float = field_doc(40.0, "torque limit", "N m", above=0.0, max=1e4)
     inertia_kg_m2: float = field_doc(0.01, "rotor, propeller and entrained water", "kg m^2",
                                      above=0.0, max=100.0)
+    dead_time_s: float = field_doc(0.0, "delay of the drive's setpoint channel", "s", min=0.0,
+                                   max=1.0)
+    profile: str | None = field_doc(None, "a profile file (hil identify) whose values these "
+                                    "keys take unless given here")
     load_torque: bool = field_doc(False, "the propeller's torque Q(n) loads the shaft")
     propeller: PropellerParams = field(default_factory=PropellerParams, metadata={
         "doc": "the propeller whose torque loads the shaft (plant.propeller)"})
@@ -44,7 +48,8 @@ class V90DriveOptions:
                                    else self.reference_speed_rad_s),
             ramp_up_s=self.ramp_up_s, ramp_down_s=self.ramp_down_s,
             ramp_off3_s=self.ramp_off3_s, speed_time_constant_s=self.speed_time_constant_s,
-            inertia_kg_m2=self.inertia_kg_m2, max_torque_nm=self.max_torque_nm)
+            inertia_kg_m2=self.inertia_kg_m2, max_torque_nm=self.max_torque_nm,
+            dead_time_s=self.dead_time_s)
 
     def load_propeller(self) -> PropellerParams | None:
         """The propeller loading the shaft (``load_torque: true``), else None."""

@@ -1,0 +1,121 @@
+"""Fit a model kind to a recording with :func:`scipy.optimize.least_squares` (bounded
+trust-region reflective, finite-difference Jacobian): on the first part of the record
+(``estimation``), validated on the rest, the whole record simulated from its first sample so
+that the validation part starts in the state the estimation part left.
+
+The fit figure is MATLAB ``compare``'s NRMSE fit, ``100 (1 - |y - yhat| / |y - mean(y)|)`` [%];
+each parameter's standard deviation is from the Jacobian at the optimum,
+``cov = s^2 (J^T J)^-1`` with ``s^2`` the residual variance (the pseudo-inverse when a
+parameter is not identifiable: its deviation is then large)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from hil.errors import ConfigError
+from hil.identify.kinds import ModelKind
+
+MIN_SAMPLES = 100
+MIN_DURATION_S = 2.0
+MIN_CHANGES = 4
+"""A recording shorter, with fewer samples or fewer setpoint changes cannot be identified."""
+
+
+@dataclass(frozen=True)
+class Recording:
+    """One device's setpoint and feedback: the setpoint ``sp`` sent at ``t_sp`` [s], the
+    feedback ``y`` read at ``t_y`` [s] (both in the signal's unit)."""
+
+    t_sp: np.ndarray
+    sp: np.ndarray
+    t_y: np.ndarray
+    y: np.ndarray
+
+    def part(self, start: int, end: int) -> Recording:
+        return Recording(self.t_sp[start:end], self.sp[start:end], self.t_y[start:end],
+                         self.y[start:end])
+
+
+@dataclass(frozen=True)
+class Fit:
+    """The result: each parameter's value and standard deviation (in the kind's order), the
+    modelled feedback over the whole record, the sample where validation starts and the two
+    fits [%]."""
+
+    kind: ModelKind
+    values: dict[str, float]
+    std: dict[str, float]
+    y_model: np.ndarray
+    split: int
+    estimation_fit: float
+    validation_fit: float
+    evaluations: int
+
+
+def nrmse_fit(y: np.ndarray, y_model: np.ndarray) -> float:
+    """MATLAB ``compare``'s fit [%]: 100 (1 - ||y - yhat|| / ||y - mean(y)||)."""
+    spread = float(np.linalg.norm(y - np.mean(y)))
+    if spread == 0.0:
+        return float("-inf")
+    return 100.0 * (1.0 - float(np.linalg.norm(y - y_model)) / spread)
+
+
+def check_excitation(rec: Recording, device: str, unit: str) -> None:
+    """ConfigError naming ``device`` when the recording cannot identify anything, saying what
+    excitation is missing: too short, too few setpoint changes, a feedback that never
+    moved."""
+    n, span = len(rec.y), float(rec.t_y[-1] - rec.t_y[0]) if len(rec.y) else 0.0
+    if n < MIN_SAMPLES or span < MIN_DURATION_S:
+        raise ConfigError(f"--device {device}", f"a recording of at least {MIN_DURATION_S:g} s "
+                          f"and {MIN_SAMPLES} exchanges to identify (this one has {n} over "
+                          f"{span:.2f} s: excite it longer, hil excite --duration)")
+    changes = int(np.count_nonzero(np.diff(rec.sp)))
+    spread = float(np.ptp(rec.y))
+    if changes < MIN_CHANGES or spread <= 0.0:
+        raise ConfigError(f"--device {device}", f"a recording whose setpoint changes at least "
+                          f"{MIN_CHANGES} times and moves the feedback (this one changes "
+                          f"{changes} times and the feedback spans {spread:.3g} {unit}: excite "
+                          f"it with steps or prbs of a larger amplitude, hil excite --signal "
+                          f"steps)")
+
+
+def identify(kind: ModelKind, rec: Recording, estimation: float = 0.5) -> Fit:
+    """Fit ``kind`` on the first ``estimation`` fraction of ``rec`` (by time), validate on the
+    rest."""
+    t_end = rec.t_y[0] + estimation * (rec.t_y[-1] - rec.t_y[0])
+    split = int(np.searchsorted(rec.t_y, t_end))
+    est = rec.part(0, split)
+    y0 = float(rec.y[0])
+    guess = kind.guess(rec.t_y, rec.sp, rec.y)
+    params = kind.parameters
+    free = [i for i, p in enumerate(params) if p.fitted]
+    low = np.array([params[i].low for i in free])
+    high = np.array([params[i].high for i in free])
+    x0 = np.clip(np.array([guess[i] for i in free]), low, high)
+    theta = np.array(guess, dtype=float)
+
+    def full(x: np.ndarray) -> np.ndarray:
+        th = theta.copy()
+        th[free] = x
+        return th
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        return kind.simulate(full(x), est.t_sp, est.sp, est.t_y, y0) - est.y
+
+    result = least_squares(residuals, x0, bounds=(low, high), x_scale=np.maximum(
+        np.abs(x0), 1e-3 * (high - low)), diff_step=1e-3, max_nfev=200, method="trf")
+    best = full(result.x)
+    y_model = kind.simulate(best, rec.t_sp, rec.sp, rec.t_y, y0)
+    jac = result.jac
+    dof = max(1, len(est.y) - len(free))
+    s2 = float(result.fun @ result.fun) / dof
+    cov = np.linalg.pinv(jac.T @ jac) * s2
+    sd = np.zeros(len(params))
+    sd[free] = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return Fit(kind, {p.name: float(v) for p, v in zip(params, best, strict=True)},
+               {p.name: float(v) for p, v in zip(params, sd, strict=True)}, y_model, split,
+               nrmse_fit(rec.y[:split], y_model[:split]),
+               nrmse_fit(rec.y[split:], y_model[split:]), int(result.nfev))

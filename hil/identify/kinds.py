@@ -1,0 +1,157 @@
+"""Model kinds as data: what ``hil identify`` fits for each device family. A kind names the
+device models it serves (the drivers' ``model``), the signal it models, its parameters (unit,
+bounds, how a first guess is taken from the data, the emulator key each becomes) and its
+simulator; a package brings its own kind through the ``hil.model_kinds`` entry-point group
+(a :class:`ModelKind` object), which :func:`kind_for` reads beside the built-in ones."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from typing import Any
+
+import numpy as np
+
+from hil.errors import ConfigError
+from hil.identify import drive, servo
+
+ENTRY_POINTS = "hil.model_kinds"
+"""The entry-point group of a package's model kinds."""
+
+Simulator = Callable[[Any, np.ndarray, np.ndarray, np.ndarray, float], np.ndarray]
+"""``simulate(theta, t_sp, sp, t_out, y0) -> y``: the modelled feedback at ``t_out``."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One fitted parameter: its name (with its unit's suffix), unit, bounds, meaning and
+    whether the least-squares fit moves it (a non-smooth one, the dead band, is taken from the
+    data and held)."""
+
+    name: str
+    unit: str
+    low: float
+    high: float
+    doc: str
+    fitted: bool = True
+
+
+@dataclass(frozen=True)
+class ModelKind:
+    """A device family's model: see the module's docstring. ``guess(t, sp, y)`` gives the
+    first guess of every parameter from a recording; ``emulator(values, config)`` the emulator
+    keys a profile sets (``config``: the recording's emulator options, for the constants a
+    key is expressed in, such as the drive's rated speed)."""
+
+    name: str
+    models: tuple[str, ...]
+    signal: str
+    parameters: tuple[Parameter, ...]
+    simulate: Simulator
+    guess: Callable[[np.ndarray, np.ndarray, np.ndarray], list[float]]
+    emulator: Callable[[Mapping[str, float], Mapping[str, Any]], dict[str, Any]]
+
+
+def _first_motion_lag(t: np.ndarray, sp: np.ndarray, y: np.ndarray, noise: float) -> float:
+    """The median time [s] from a setpoint change to the feedback's first move beyond
+    ``noise``, over the changes made at rest; 0 without any."""
+    lags = []
+    for i in np.flatnonzero(np.diff(sp) != 0.0) + 1:
+        later = np.flatnonzero(np.abs(y[i:] - y[i - 1]) > noise)
+        if len(later):
+            lags.append(t[i + later[0]] - t[i])
+    return float(np.median(lags)) if lags else 0.0
+
+
+def _rate(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    dt = np.diff(t)
+    return np.diff(y) / np.where(dt > 0.0, dt, np.inf)
+
+
+def _servo_guess(t: np.ndarray, sp: np.ndarray, y: np.ndarray) -> list[float]:
+    count = 2.0 * math.pi / 4096
+    speed = float(np.percentile(np.abs(_rate(t, y)), 99.5))
+    return [_first_motion_lag(t, sp, y, 1.5 * count), max(speed, 0.1), 20.0 * max(speed, 0.1),
+            20.0, dead_band(sp, y, count), 0.0]
+
+
+def dead_band(sp: np.ndarray, y: np.ndarray, resolution: float) -> float:
+    """The servo's dead band [rad] from a recording: the largest error of a new goal from the
+    shaft at rest that did not make it move, rounded to ``resolution`` [rad] (an emulated
+    servo moves for an error above its band); 0 without a goal that left the shaft still."""
+    still_max = 0.0
+    changes = np.flatnonzero(np.diff(sp) != 0.0) + 1
+    bounds = [*changes.tolist(), len(sp)]
+    for start, end in zip(bounds[:-1], bounds[1:], strict=True):
+        if start < 3 or end - start < 3 or abs(y[start - 1] - y[start - 3]) > 0.5 * resolution:
+            continue   # not at rest when the goal came
+        rest = float(y[start - 1])
+        error = abs(float(sp[start]) - rest)
+        if bool(np.all(np.abs(y[start:end] - rest) <= 0.5 * resolution)):
+            still_max = max(still_max, error)
+    return round(still_max / resolution) * resolution
+
+
+def _servo_emulator(values: Mapping[str, float], config: Mapping[str, Any]) -> dict[str, Any]:
+    count = 2.0 * math.pi / 4096
+    return {"dead_time_s": values["dead_time_s"], "slew_rate_rad_s": values["max_speed_rad_s"],
+            "acceleration_rad_s2": values["acceleration_rad_s2"],
+            "position_gain_1_s": values["position_gain_1_s"],
+            "deadband_counts": int(round(values["dead_band_rad"] / count)),
+            "backlash_rad": values["backlash_rad"]}
+
+
+def _drive_guess(t: np.ndarray, sp: np.ndarray, y: np.ndarray) -> list[float]:
+    accel = float(np.percentile(np.abs(_rate(t, y)), 99.0))
+    return [_first_motion_lag(t, sp, y, 0.5), 0.05, max(accel, 1.0)]
+
+
+def _drive_emulator(values: Mapping[str, float], config: Mapping[str, Any]) -> dict[str, Any]:
+    from drivers.models.v90 import RATED_SPEED_RAD_S
+
+    top = float(config.get("max_speed_rad_s") or RATED_SPEED_RAD_S)
+    ramp = top / values["ramp_acceleration_rad_s2"]
+    return {"dead_time_s": values["dead_time_s"],
+            "speed_time_constant_s": values["speed_time_constant_s"],
+            "ramp_up_s": ramp, "ramp_down_s": ramp}
+
+
+SERVO = ModelKind(
+    "servo", ("sm150",), "angle_rad", (
+        Parameter("dead_time_s", "s", 0.0, 0.5, "delay before a new goal acts"),
+        Parameter("max_speed_rad_s", "rad/s", 0.01, 100.0, "top speed"),
+        Parameter("acceleration_rad_s2", "rad/s^2", 0.1, 1e5, "acceleration limit"),
+        Parameter("position_gain_1_s", "1/s", 0.0, 1e3, "position loop gain"),
+        Parameter("dead_band_rad", "rad", 0.0, 0.2, "error a shaft at rest does not correct",
+                  fitted=False),
+        Parameter("backlash_rad", "rad", 0.0, 0.2, "play between motor and shaft")),
+    servo.simulate, _servo_guess, _servo_emulator)
+"""The SM150's model (:mod:`hil.identify.servo`)."""
+
+DRIVE = ModelKind(
+    "drive", ("v90",), "speed_rad_s", (
+        Parameter("dead_time_s", "s", 0.0, 0.5, "delay of the setpoint channel"),
+        Parameter("speed_time_constant_s", "s", 1e-4, 5.0, "closed speed loop, first order"),
+        Parameter("ramp_acceleration_rad_s2", "rad/s^2", 0.1, 1e5, "ramp-function generator")),
+    drive.simulate, _drive_guess, _drive_emulator)
+"""The V90's model (:mod:`hil.identify.drive`)."""
+
+BUILT_IN = (SERVO, DRIVE)
+
+
+def kinds() -> tuple[ModelKind, ...]:
+    """Every model kind: the built-in ones, then the installed packages'."""
+    found = [ep.load() for ep in entry_points(group=ENTRY_POINTS)]
+    return (*BUILT_IN, *(k for k in found if isinstance(k, ModelKind)))
+
+
+def kind_for(model: str, key: str) -> ModelKind:
+    """The model kind that serves device model ``model``; ConfigError on ``key`` if none."""
+    every = kinds()
+    for kind in every:
+        if model in kind.models:
+            return kind
+    served = ", ".join(m for k in every for m in k.models)
+    raise ConfigError(key, f"a device of a model a model kind serves ({served})", model)
