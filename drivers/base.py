@@ -139,6 +139,8 @@ class Device(ABC):
         self.stats = DeviceStats()
         self._is_open = False
         self._owned: list[Closeable] = []
+        self.sent: dict[str, float] = {}
+        """The setpoints the last :meth:`exchange` put on the wire, after the limits."""
 
     #: the dataclass of the backend's options (``devices.NAME`` beside ``url``), built by
     #: :func:`drivers.schema.build`; None: the options are passed as the plain mapping
@@ -205,6 +207,7 @@ class Device(ABC):
         the whole exchange on the monotonic clock (None: the driver's default)."""
         self._require_open()
         clamped = self._clamp(setpoints)
+        self.sent = dict(clamped)
         t0 = time.perf_counter()
         self.stats.requests += 1
         try:

@@ -111,13 +111,14 @@ HIL_LAYERS = (
     ("data",),
     ("realtime",),
     ("sim", "bench"),
-    ("campaign",),
+    ("campaign", "identify"),
     ("web",),
     ("cli", "api", "__init__", "__main__"),
 )
 """hil's own stack, from the bottom: the exception tree and the tick's named fields; a config
 and what its names mean (controllers, vehicles); run directories; clocks and shared memory; the
-simulation and the real-time bench; campaigns over runs; the command line and the Python API
+simulation and the real-time bench; campaigns over runs and the identification of a device
+from its runs; the command line and the Python API
 (``hil/__init__.py`` is the API's door, ``hil/__main__.py`` the command's for ``python -m
 hil``). A module may import its own layer and those below, never one above. Each entry is a
 subpackage or a module of ``hil`` (``hil.<entry>``)."""
@@ -337,6 +338,12 @@ FUNCTION_IMPORTS: dict[str, tuple[str, frozenset[str]]] = {
                                    "the module work without it",
                                    frozenset({"nptdms", "mcap.writer"})),
     "hil/cli/probe.py": (_COMMAND, frozenset({"hil.bench.probe"})),
+    "hil/cli/excite.py": (_COMMAND, frozenset({"hil.identify.signals", "hil.identify.stream"})),
+    "hil/cli/identify.py": (_COMMAND, frozenset({"hil.identify.fit", "hil.identify.kinds",
+                                                 "hil.identify.profile",
+                                                 "hil.identify.recording"})),
+    "hil/cli/replay.py": (_COMMAND, frozenset({"hil.identify.fit", "hil.identify.recording",
+                                               "hil.identify.stream"})),
     "hil/cli/sweep.py": (_COMMAND, frozenset({"hil.campaign.figures", "hil.campaign.points",
                                               "hil.campaign.summary", "hil.campaign.sweep"})),
     "hil/bench/runner.py": ("matplotlib only when a run draws its figures (a plotting failure "

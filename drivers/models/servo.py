@@ -8,10 +8,11 @@ or the acceleration register when set), decelerating to stop on the goal; within
 deadband of the goal a shaft at rest stays put. Optional dynamics (all off by default): a dead
 time before a new goal takes effect, a proportional position loop (the commanded speed is at
 most the gain times the error, so the shaft closes on its goal as a first-order lag instead of
-braking at the acceleration limit, and stops once inside the deadband) and backlash (play between the motor side, whose position
-the loop controls, and the reported output shaft). Torque off: the shaft stops where it is. The
-effort the motor delivers is the gear train's viscous friction plus, when enabled, the hinge
-moment on the rudder stock; above the stall torque the servo reports overload.
+braking at the acceleration limit, and stops once inside the deadband) and backlash (play
+between the motor side, whose position the loop controls, and the reported output shaft).
+Torque off: the shaft stops where it is. The effort the motor delivers is the gear train's
+viscous friction plus, when enabled, the hinge moment on the rudder stock; above the stall
+torque the servo reports overload.
 """
 
 from __future__ import annotations

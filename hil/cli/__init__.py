@@ -1,5 +1,5 @@
 """The ``hil`` command line: run, scope, view, compare, check, report, export, emulate, probe,
-sweep.
+sweep, excite, identify, replay.
 
 Every command that takes a CONFIG accepts ``--set KEY=VALUE`` (repeatable). A mistake the user
 can make ends as one sentence on stderr and the error's exit code (config 2, device 3, safety
@@ -19,8 +19,11 @@ from hil.cli import (
     check,
     compare,
     emulate,
+    excite,
     export,
+    identify,
     probe,
+    replay,
     report,
     run,
     schema,
@@ -40,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"hil {installed_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for command in (run, scope, view, compare, check, schema, report, export, emulate, probe,
-                    sweep):
+                    sweep, excite, identify, replay):
         command.add_parser(sub)
     return parser
 

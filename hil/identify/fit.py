@@ -105,8 +105,23 @@ def identify(kind: ModelKind, rec: Recording, estimation: float = 0.5) -> Fit:
     def residuals(x: np.ndarray) -> np.ndarray:
         return kind.simulate(full(x), est.t_sp, est.sp, est.t_y, y0) - est.y
 
-    result = least_squares(residuals, x0, bounds=(low, high), x_scale=np.maximum(
-        np.abs(x0), 1e-3 * (high - low)), diff_step=1e-3, max_nfev=200, method="trf")
+    scale = np.maximum(np.abs(x0), 1e-3 * (high - low))
+    starts = [x0]
+    for name in kind.scan:   # parameters that trade against each other: a grid first
+        i = [params[j].name for j in free].index(name)
+        grid = (np.linspace(0.0, 1.5 * x0[i], 6) if name == "dead_time_s" else
+                x0[i] * np.geomspace(1.0 / 3.0, 3.0, 6))
+        widened = []
+        for start in starts:
+            for value in np.clip(grid, low[i], high[i]):
+                trial = start.copy()
+                trial[i] = value
+                widened.append(trial)
+        starts = widened
+    costs = [float(np.sum(residuals(x) ** 2)) for x in starts]
+    x0 = starts[int(np.argmin(costs))]
+    result = least_squares(residuals, x0, bounds=(low, high), x_scale=scale, diff_step=1e-3,
+                           max_nfev=200, method="trf")
     best = full(result.x)
     y_model = kind.simulate(best, rec.t_sp, rec.sp, rec.t_y, y0)
     jac = result.jac
@@ -119,3 +134,10 @@ def identify(kind: ModelKind, rec: Recording, estimation: float = 0.5) -> Fit:
                {p.name: float(v) for p, v in zip(params, sd, strict=True)}, y_model, split,
                nrmse_fit(rec.y[:split], y_model[:split]),
                nrmse_fit(rec.y[split:], y_model[split:]), int(result.nfev))
+
+
+def replay_fit(old: Recording, new: Recording) -> float:
+    """The fit [%] of a replay's feedback ``new`` to the recorded ``old`` (``new`` taken at
+    ``old``'s times from each one's start, linearly interpolated)."""
+    y_new = np.interp(old.t_y - old.t_sp[0], new.t_y - new.t_sp[0], new.y)
+    return nrmse_fit(old.y, y_new)

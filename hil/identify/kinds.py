@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from drivers.models.v90 import RATED_SPEED_RAD_S
 from hil.errors import ConfigError
 from hil.identify import drive, servo
 
@@ -52,6 +53,9 @@ class ModelKind:
     simulate: Simulator
     guess: Callable[[np.ndarray, np.ndarray, np.ndarray], list[float]]
     emulator: Callable[[Mapping[str, float], Mapping[str, Any]], dict[str, Any]]
+    scan: tuple[str, ...] = ()
+    """Parameters searched on a grid around the first guess before the least-squares fit
+    (ones that trade against each other, such as the dead time and the acceleration)."""
 
 
 def _first_motion_lag(t: np.ndarray, sp: np.ndarray, y: np.ndarray, noise: float) -> float:
@@ -65,23 +69,27 @@ def _first_motion_lag(t: np.ndarray, sp: np.ndarray, y: np.ndarray, noise: float
     return float(np.median(lags)) if lags else 0.0
 
 
-def _rate(t: np.ndarray, y: np.ndarray) -> np.ndarray:
-    dt = np.diff(t)
-    return np.diff(y) / np.where(dt > 0.0, dt, np.inf)
+def _rate(t: np.ndarray, y: np.ndarray, window_s: float = 0.02) -> np.ndarray:
+    """The slope of ``y`` over ``window_s`` [s] (at least one sample), which the timing
+    jitter of single exchanges does not inflate."""
+    k = max(1, math.ceil(window_s / max(float(np.median(np.diff(t))), 1e-6)))
+    dt = t[k:] - t[:-k]
+    return (y[k:] - y[:-k]) / np.where(dt > 0.0, dt, np.inf)
 
 
 def _servo_guess(t: np.ndarray, sp: np.ndarray, y: np.ndarray) -> list[float]:
     count = 2.0 * math.pi / 4096
-    speed = float(np.percentile(np.abs(_rate(t, y)), 99.5))
+    speed = float(np.max(np.abs(_rate(t, y))))
     return [_first_motion_lag(t, sp, y, 1.5 * count), max(speed, 0.1), 20.0 * max(speed, 0.1),
             20.0, dead_band(sp, y, count), 0.0]
 
 
 def dead_band(sp: np.ndarray, y: np.ndarray, resolution: float) -> float:
     """The servo's dead band [rad] from a recording: the largest error of a new goal from the
-    shaft at rest that did not make it move, rounded to ``resolution`` [rad] (an emulated
-    servo moves for an error above its band); 0 without a goal that left the shaft still."""
-    still_max = 0.0
+    shaft at rest consistent with what moved it and what did not (one ``resolution`` [rad]
+    below the smallest that moved it, at least the largest that did not), rounded to
+    ``resolution``; 0 when no goal left the shaft still."""
+    still_max, moved_min = 0.0, math.inf
     changes = np.flatnonzero(np.diff(sp) != 0.0) + 1
     bounds = [*changes.tolist(), len(sp)]
     for start, end in zip(bounds[:-1], bounds[1:], strict=True):
@@ -91,7 +99,14 @@ def dead_band(sp: np.ndarray, y: np.ndarray, resolution: float) -> float:
         error = abs(float(sp[start]) - rest)
         if bool(np.all(np.abs(y[start:end] - rest) <= 0.5 * resolution)):
             still_max = max(still_max, error)
-    return round(still_max / resolution) * resolution
+        else:
+            moved_min = min(moved_min, error)
+    if still_max == 0.0:
+        return 0.0
+    band = round(still_max / resolution)
+    if moved_min < math.inf:
+        band = max(band, math.floor(moved_min / resolution + 1e-9) - 1)
+    return band * resolution
 
 
 def _servo_emulator(values: Mapping[str, float], config: Mapping[str, Any]) -> dict[str, Any]:
@@ -109,8 +124,6 @@ def _drive_guess(t: np.ndarray, sp: np.ndarray, y: np.ndarray) -> list[float]:
 
 
 def _drive_emulator(values: Mapping[str, float], config: Mapping[str, Any]) -> dict[str, Any]:
-    from drivers.models.v90 import RATED_SPEED_RAD_S
-
     top = float(config.get("max_speed_rad_s") or RATED_SPEED_RAD_S)
     ramp = top / values["ramp_acceleration_rad_s2"]
     return {"dead_time_s": values["dead_time_s"],
@@ -127,7 +140,7 @@ SERVO = ModelKind(
         Parameter("dead_band_rad", "rad", 0.0, 0.2, "error a shaft at rest does not correct",
                   fitted=False),
         Parameter("backlash_rad", "rad", 0.0, 0.2, "play between motor and shaft")),
-    servo.simulate, _servo_guess, _servo_emulator)
+    servo.simulate, _servo_guess, _servo_emulator, ("dead_time_s", "acceleration_rad_s2"))
 """The SM150's model (:mod:`hil.identify.servo`)."""
 
 DRIVE = ModelKind(
@@ -135,7 +148,7 @@ DRIVE = ModelKind(
         Parameter("dead_time_s", "s", 0.0, 0.5, "delay of the setpoint channel"),
         Parameter("speed_time_constant_s", "s", 1e-4, 5.0, "closed speed loop, first order"),
         Parameter("ramp_acceleration_rad_s2", "rad/s^2", 0.1, 1e5, "ramp-function generator")),
-    drive.simulate, _drive_guess, _drive_emulator)
+    drive.simulate, _drive_guess, _drive_emulator, ("dead_time_s", "speed_time_constant_s"))
 """The V90's model (:mod:`hil.identify.drive`)."""
 
 BUILT_IN = (SERVO, DRIVE)

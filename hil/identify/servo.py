@@ -1,8 +1,9 @@
 """The servo's identification model, as the emulated SM150 moves (:mod:`drivers.models.servo`),
 in radians: a new goal takes effect after a dead time; the motor side's speed is
 ``min(v_max, sqrt(2 a |e|), k_p |e|)`` towards the goal, reached with acceleration at most
-``a``, snapping onto the goal (with a gain: stopping inside the dead band); a shaft at rest within the dead band of its goal stays put; the
-reported shaft follows the motor through the play of the backlash.
+``a``, snapping onto the goal (with a gain: stopping inside the dead band); a shaft at rest
+within the dead band of its goal stays put; the reported shaft follows the motor through the
+play of the backlash.
 
 Parameters (in this order): dead time [s], max speed [rad/s], acceleration [rad/s^2], position
 gain [1/s], dead band [rad], backlash [rad]."""
