@@ -114,9 +114,9 @@ class V90Drive:
         """The setpoint received ``dead_time_s`` ago [rad/s], ``setpoint_rad_s`` now received
         and ``dt`` [s] elapsing."""
         self._delayed.append((self._clock + self.p.dead_time_s, setpoint_rad_s))
-        self._clock += max(dt, 0.0)
-        while self._delayed and self._delayed[0][0] <= self._clock + 1e-12:
+        while self._delayed and self._delayed[0][0] <= self._clock + 1e-9:
             self._delayed_sp = self._delayed.popleft()[1]
+        self._clock += max(dt, 0.0)
         return self._delayed_sp
 
     # -- faults ---------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Any
 
+from drivers.profile import read_profile
 from hil.cli.common import add_config, add_run_flags, cli_overrides, load
 from hil.config.checks import check_devices, planned_window, validate
 from hil.config.loader import Config, to_yaml
@@ -19,6 +20,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     lines = check_devices(config)
     if args.resolved:
         sys.stdout.write(to_yaml(config))
+        for line in profile_lines(config):
+            print(f"# {line}")
         return 0
     scenario = scenario_line(config, len(faults))
     print(f"{config.file}: valid: {scenario}")
@@ -30,6 +33,20 @@ def cmd_check(args: argparse.Namespace) -> int:
     (start, end), why = planned_window(config)
     print(f"  metrics over [{start:g}, {end:g}] s as planned: {why}")
     return 0
+
+
+def profile_lines(config: Config) -> list[str]:
+    """Where each device's emulator values came from, for a device that takes a profile:
+    the keys its profile set and those the config gave itself."""
+    lines = []
+    for name, spec in config.devices.items():
+        path = getattr(spec.emulator, "profile", None)
+        if path is None:
+            continue
+        values = read_profile(path, f"devices.{name}.emulator.profile")["emulator"]
+        lines.append(f"devices.{name}.emulator: {', '.join(values)} from profile {path} "
+                     "(a key the config gives wins); the others from the config or defaults")
+    return lines
 
 
 def actuator_lines(config: Config) -> list[str]:

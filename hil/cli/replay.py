@@ -15,11 +15,15 @@ from hil.config.loader import load_config
 def cmd_replay(args: argparse.Namespace) -> int:
     """``hil replay``: see the module's docstring."""
     # lazily: numpy and the device stack load only when the command runs
+    import numpy as np
+
     from hil.identify.fit import replay_fit
     from hil.identify.recording import read_device
     from hil.identify.stream import recorded_stream, run_stream
 
     old = read_device(args.run_dir, args.device).recording
+    if args.duration is not None:
+        old = old.part(0, int(np.searchsorted(old.t_sp, old.t_sp[0] + args.duration)))
     config = load_config(args.on, args.set)
     validate(config, [])
     check_devices(config)
@@ -41,5 +45,7 @@ def add_parser(sub: Any) -> None:
     replay.add_argument("--device", required=True, metavar="NAME")
     replay.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
                         help="override a value of the --on config")
+    replay.add_argument("--duration", type=float, metavar="S",
+                        help="replay only the first S seconds of the recording")
     replay.add_argument("--out", metavar="DIR")
     replay.set_defaults(handler=cmd_replay)

@@ -22,6 +22,9 @@ MIN_SAMPLES = 100
 MIN_DURATION_S = 2.0
 MIN_CHANGES = 4
 """A recording shorter, with fewer samples or fewer setpoint changes cannot be identified."""
+STARTS = 3
+"""How many of the grid's best points the least-squares fit starts from (the lowest cost
+wins): the dead time and the acceleration trade, each start may end in another minimum."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,7 @@ class Fit:
     estimation_fit: float
     validation_fit: float
     evaluations: int
+    """Simulations the least-squares fits ran (the grid's not counted)."""
 
 
 def nrmse_fit(y: np.ndarray, y_model: np.ndarray) -> float:
@@ -119,9 +123,13 @@ def identify(kind: ModelKind, rec: Recording, estimation: float = 0.5) -> Fit:
                 widened.append(trial)
         starts = widened
     costs = [float(np.sum(residuals(x) ** 2)) for x in starts]
-    x0 = starts[int(np.argmin(costs))]
-    result = least_squares(residuals, x0, bounds=(low, high), x_scale=scale, diff_step=1e-3,
-                           max_nfev=200, method="trf")
+    result = None
+    for index in np.argsort(costs)[:STARTS]:   # the best few of the grid, each refined
+        trial = least_squares(residuals, starts[int(index)], bounds=(low, high),
+                              x_scale=scale, diff_step=1e-3, max_nfev=200, method="trf")
+        if result is None or trial.cost < result.cost:
+            result = trial
+    assert result is not None
     best = full(result.x)
     y_model = kind.simulate(best, rec.t_sp, rec.sp, rec.t_y, y0)
     jac = result.jac

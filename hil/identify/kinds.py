@@ -59,10 +59,13 @@ class ModelKind:
 
 
 def _first_motion_lag(t: np.ndarray, sp: np.ndarray, y: np.ndarray, noise: float) -> float:
-    """The median time [s] from a setpoint change to the feedback's first move beyond
-    ``noise``, over the changes made at rest; 0 without any."""
+    """The median time [s] from the start of a setpoint step to the feedback's first move
+    beyond ``noise``, over the steps begun at rest (the setpoint and the feedback steady for
+    the 5 samples before); 0 without any."""
     lags = []
     for i in np.flatnonzero(np.diff(sp) != 0.0) + 1:
+        if i < 6 or np.ptp(sp[i - 6:i]) != 0.0 or np.ptp(y[i - 6:i]) > noise:
+            continue
         later = np.flatnonzero(np.abs(y[i:] - y[i - 1]) > noise)
         if len(later):
             lags.append(t[i + later[0]] - t[i])

@@ -3,8 +3,8 @@
 before anything moves). Every signal is reproducible from its seed.
 
 - ``steps``: a staircase of holds of ``hold_s``, each level a step from the last of a size drawn
-  log-uniformly between ``small`` and the whole range, so that large steps reach the top speed
-  and small ones show the dead band;
+  log-uniformly between ``small`` (default a hundredth of the amplitude) and the whole range,
+  so that large steps reach the top speed and small ones show the dead band;
 - ``prbs``: a pseudo-random binary sequence between +-amplitude, switching at multiples of
   ``hold_s / 4``;
 - ``chirp``: a sine sweeping 0.1 -> ``f_max_hz`` (log);
@@ -54,7 +54,7 @@ class Signal:
         rng = np.random.default_rng(self.seed)
         if self.kind == "steps":
             n = max(1, math.ceil(active / self.hold_s))
-            low = math.log(max(self.small, 1e-6 * a))
+            low = math.log(self.small if self.small > 0.0 else 0.01 * a)
             levels, level = [], 0.0
             for _ in range(n):
                 size = math.exp(rng.uniform(low, math.log(2.0 * a)))

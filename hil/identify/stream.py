@@ -7,7 +7,7 @@ device goes through :func:`hil.bench.safety.make_safe` before it is closed, and 
 directory gets what was recorded: ``config.yaml``, ``ticks.parquet`` (``tick``, ``t``: when
 each exchange began [s from the first], the actuator's setpoint and feedback columns as a bench
 run names them, ``NAME_latency_us`` and the device's other numeric feedback as ``NAME_SIGNAL``),
-``events.jsonl`` (a missed exchange too: it is skipped, five in a row end the run) and
+``events.jsonl`` (a missed exchange too: it is skipped; failures for 0.5 s end the run) and
 ``metrics.json`` (status, exchanges, the achieved rate and the device's
 latency percentiles)."""
 
@@ -34,8 +34,9 @@ from hil.data.record import EventLog, write_json
 from hil.errors import ConfigError
 from hil.tick import device_latency_column
 
-MAX_MISSED = 5
-"""Exchanges missed in a row (no reply, a bad one) that end a stream as a device fault."""
+MAX_SILENCE_S = 0.5
+"""How long exchanges may keep failing (no reply, a bad one) before the stream ends as a
+device fault [s] (a pause of the host costs a few in a row; a dead link does not recover)."""
 SAFE_TIMEOUT_S = 5.0
 """How long the safe sequence waits for the device to settle [s]."""
 
@@ -147,8 +148,8 @@ def _exchange_loop(device: Device, signal: str, stream: Stream, extra: list[str]
                    clock: list[float], rows: list[list[float]], log: Callable[..., None]
                    ) -> None:
     """Exchange until the stream ends, appending one row per answered exchange to ``rows``;
-    a missed or bad reply is logged and skipped, :data:`MAX_MISSED` in a row end the run."""
-    t0 = time.monotonic()
+    a missed or bad reply is logged and skipped; failures for :data:`MAX_SILENCE_S` end it."""
+    t0 = last_ok = time.monotonic()
     k = missed = 0
     while True:
         due = t0 + k * stream.period_s if stream.period_s else time.monotonic()
@@ -167,10 +168,11 @@ def _exchange_loop(device: Device, signal: str, stream: Stream, extra: list[str]
         except (DeviceTimeoutError, ProtocolError) as err:
             missed += 1
             log("exchange_missed", device=device.name, error=str(err), in_a_row=missed)
-            if missed >= MAX_MISSED:
+            if time.monotonic() - last_ok > MAX_SILENCE_S:
                 raise
             continue
         missed = 0
+        last_ok = time.monotonic()
         latency = time.monotonic() - sent
         sent_value = device.sent.get(signal, value)   # what went on the wire, limited
         rows.append([float(len(rows)), t, sent_value, float(fb.get(signal, math.nan)),
