@@ -70,3 +70,20 @@ def with_profile(raw: object, model: str, key: str, fields: set[str] | None = No
         raise ConfigError(where, f"a profile whose emulator keys this emulator has (it has "
                           f"no {', '.join(unknown)})", path)
     return {**values, **raw}
+
+
+def anchor_profiles(devices: object, base_dir: Path) -> object:
+    """The ``devices:`` section as written in a config file in ``base_dir``, with each relative
+    ``emulator.profile`` path made absolute from that directory (a path written in a file is
+    relative to the file's folder); anything else as it is."""
+    if not isinstance(devices, Mapping):
+        return devices
+    out: dict[Any, Any] = {}
+    for name, entry in devices.items():
+        emulator = entry.get("emulator") if isinstance(entry, Mapping) else None
+        if isinstance(emulator, Mapping):
+            path = emulator.get("profile")
+            if isinstance(path, str) and not Path(path).is_absolute():
+                entry = {**entry, "emulator": {**emulator, "profile": str(base_dir / path)}}
+        out[name] = entry
+    return out

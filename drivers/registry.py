@@ -84,16 +84,30 @@ def shared_group(url: str, name: str) -> str | None:
     key = f"devices.{name}.url"
     shared_by = getattr(emulator_class(model, key), "SHARED_BY", None)
     form = (f"emu://{model}?{shared_by}=NAME (NAME: letters, digits, _ . -; devices naming the "
-            f"same {shared_by} share one emulator)" if shared_by else
-            f"emu://{model} without options (its emulator is not shared between devices)")
+            f"same {shared_by} share one emulator; and/or profile=FILE)" if shared_by else
+            f"emu://{model} without options but profile=FILE (its emulator is not shared "
+            f"between devices)")
     query = url.split("?", 1)[1]
-    options = parse_qsl(query, keep_blank_values=True)
-    if not query:
+    options = [(k, v) for k, v in parse_qsl(query, keep_blank_values=True)
+               if k != PROFILE_OPTION]
+    if not options:
         return None
     if (shared_by is None or len(options) != 1 or options[0][0] != shared_by
             or not _GROUP_NAME.match(options[0][1])):
         raise ConfigError(key, form, url)
     return options[0][1]
+
+
+PROFILE_OPTION = "profile"
+"""The ``emu://MODEL?profile=FILE`` option: the emulator takes that profile, as with
+``devices.NAME.emulator.profile`` (which wins when both are given)."""
+
+
+def url_profile(url: str) -> str | None:
+    """The profile an ``emu://`` URL names (``?profile=FILE``), else None; no I/O."""
+    if emulator_model(url) is None or "?" not in url:
+        return None
+    return dict(parse_qsl(url.split("?", 1)[1])).get(PROFILE_OPTION)
 
 
 def check_shared(devices: Mapping[str, tuple[str, object]]) -> None:
@@ -164,6 +178,9 @@ def device_options(name: str, url: str, section: Mapping[str, Any]) -> DeviceOpt
     options_cls = getattr(emulator_cls, "Options", None)
     backend = driver_class(url, name, raw if options_cls is None else None)
     options = _options(backend, driver_section, key)
+    from_url = url_profile(url)
+    if from_url is not None and not (isinstance(raw, Mapping) and raw.get("profile")):
+        raw = {**(raw if isinstance(raw, Mapping) else {}), "profile": from_url}
     if options_cls is not None:   # a profile's values under the section's own
         raw = with_profile(raw, backend.model, f"{key}.emulator",
                            {f.name for f in dataclasses.fields(options_cls)})

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from drivers.profile import read_profile
 from hil.cli.common import add_config, add_run_flags, cli_overrides, load
 from hil.config.checks import check_devices, planned_window, validate
-from hil.config.loader import Config, to_yaml
+from hil.config.loader import Config, read_yaml, to_yaml
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -20,7 +21,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     lines = check_devices(config)
     if args.resolved:
         sys.stdout.write(to_yaml(config))
-        for line in profile_lines(config):
+        for line in profile_lines(config, args.set):
             print(f"# {line}")
         return 0
     scenario = scenario_line(config, len(faults))
@@ -35,17 +36,26 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
-def profile_lines(config: Config) -> list[str]:
+def profile_lines(config: Config, overrides: Sequence[str] = ()) -> list[str]:
     """Where each device's emulator values came from, for a device that takes a profile:
-    the keys its profile set and those the config gave itself."""
+    the keys its profile set, and those the config file or a ``--set`` gave itself."""
+    written = read_yaml(config.file).get("devices") or {}
     lines = []
     for name, spec in config.devices.items():
         path = getattr(spec.emulator, "profile", None)
         if path is None:
             continue
-        values = read_profile(path, f"devices.{name}.emulator.profile")["emulator"]
-        lines.append(f"devices.{name}.emulator: {', '.join(values)} from profile {path} "
-                     "(a key the config gives wins); the others from the config or defaults")
+        prefix = f"devices.{name}.emulator."
+        entry = written.get(name) if isinstance(written, Mapping) else None
+        section = entry.get("emulator") if isinstance(entry, Mapping) else None
+        given = set(section) if isinstance(section, Mapping) else set()
+        given |= {o.split("=", 1)[0][len(prefix):] for o in overrides if o.startswith(prefix)}
+        values = read_profile(path, f"{prefix}profile")["emulator"]
+        taken = [k for k in values if k not in given]
+        mine = sorted(given - {"profile"})
+        lines.append(f"{prefix[:-1]}: {', '.join(taken) or 'nothing'} from profile {path}"
+                     + (f"; {', '.join(mine)} from the config" if mine else "")
+                     + "; the others are defaults")
     return lines
 
 

@@ -34,6 +34,7 @@ from typing import Any
 
 import yaml
 
+from drivers.profile import anchor_profiles
 from drivers.registry import device_options, emulator_class, emulator_model
 from hil.config import schema
 from hil.config.actuators import Actuators, resolve_actuators
@@ -179,6 +180,8 @@ def load_config(path: str | Path, overrides: Iterable[str] = (),
     data = read_yaml(path)
     if "plant" in data:  # a vehicle file written in the config: relative to the config's folder
         data["plant"] = anchor(data["plant"], Path(file).parent)
+    if "devices" in data:  # an emulator profile written in the config: the same
+        data["devices"] = anchor_profiles(data["devices"], Path(file).parent)
     flags = list(flags)
     try:
         apply_overrides(data, overrides)
