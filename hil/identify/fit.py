@@ -10,6 +10,7 @@ parameter is not identifiable: its deviation is then large)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,10 @@ MIN_SAMPLES = 100
 MIN_DURATION_S = 2.0
 MIN_CHANGES = 4
 """A recording shorter, with fewer samples or fewer setpoint changes cannot be identified."""
+MAX_FIT_SAMPLES = 5000
+"""The fit compares the model with at most this many feedback samples of the estimation part
+(evenly taken; every setpoint change is still simulated): a 1 kHz record costs no more
+simulation outputs than a 200 Hz one of the same length."""
 STARTS = 3
 """How many of the grid's best points the least-squares fit starts from (the lowest cost
 wins): the dead time and the acceleration trade, each start may end in another minimum."""
@@ -106,8 +111,11 @@ def identify(kind: ModelKind, rec: Recording, estimation: float = 0.5) -> Fit:
         th[free] = x
         return th
 
+    every = max(1, math.ceil(len(est.y) / MAX_FIT_SAMPLES))
+    t_fit, y_fit = est.t_y[::every], est.y[::every]
+
     def residuals(x: np.ndarray) -> np.ndarray:
-        return kind.simulate(full(x), est.t_sp, est.sp, est.t_y, y0) - est.y
+        return kind.simulate(full(x), est.t_sp, est.sp, t_fit, y0) - y_fit
 
     scale = np.maximum(np.abs(x0), 1e-3 * (high - low))
     starts = [x0]
@@ -133,7 +141,7 @@ def identify(kind: ModelKind, rec: Recording, estimation: float = 0.5) -> Fit:
     best = full(result.x)
     y_model = kind.simulate(best, rec.t_sp, rec.sp, rec.t_y, y0)
     jac = result.jac
-    dof = max(1, len(est.y) - len(free))
+    dof = max(1, len(y_fit) - len(free))
     s2 = float(result.fun @ result.fun) / dof
     cov = np.linalg.pinv(jac.T @ jac) * s2
     sd = np.zeros(len(params))
