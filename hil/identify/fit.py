@@ -27,6 +27,9 @@ MAX_FIT_SAMPLES = 5000
 """The fit compares the model with at most this many feedback samples of the estimation part
 (evenly taken; every setpoint change is still simulated): a 1 kHz record costs no more
 simulation outputs than a 200 Hz one of the same length."""
+GRID = 11
+"""Points of the grid along each scanned parameter (dead time: 0 to 1.5 times its first guess;
+the others: a third to three times theirs, geometrically)."""
 STARTS = 3
 """How many of the grid's best points the least-squares fit starts from (the lowest cost
 wins): the dead time and the acceleration trade, each start may end in another minimum."""
@@ -121,8 +124,8 @@ def identify(kind: ModelKind, rec: Recording, estimation: float = 0.5) -> Fit:
     starts = [x0]
     for name in kind.scan:   # parameters that trade against each other: a grid first
         i = [params[j].name for j in free].index(name)
-        grid = (np.linspace(0.0, 1.5 * x0[i], 6) if name == "dead_time_s" else
-                x0[i] * np.geomspace(1.0 / 3.0, 3.0, 6))
+        grid = (np.linspace(0.0, 1.5 * x0[i], GRID) if name == "dead_time_s" else
+                x0[i] * np.geomspace(1.0 / 3.0, 3.0, GRID))
         widened = []
         for start in starts:
             for value in np.clip(grid, low[i], high[i]):
@@ -138,6 +141,19 @@ def identify(kind: ModelKind, rec: Recording, estimation: float = 0.5) -> Fit:
         if result is None or trial.cost < result.cost:
             result = trial
     assert result is not None
+    for j, p in enumerate(params):   # a held parameter with a step: its neighbours tried
+        if p.fitted or not p.step:
+            continue
+        base = theta[j]
+        tried = {}
+        for value in (base - p.step, base, base + p.step):
+            if p.low <= value <= p.high:
+                theta[j] = value
+                tried[value] = float(np.sum(residuals(result.x) ** 2))
+        theta[j] = min(tried, key=tried.__getitem__)
+        if theta[j] != base:
+            result = least_squares(residuals, result.x, bounds=(low, high), x_scale=scale,
+                                   diff_step=1e-3, max_nfev=200, method="trf")
     best = full(result.x)
     y_model = kind.simulate(best, rec.t_sp, rec.sp, rec.t_y, y0)
     jac = result.jac

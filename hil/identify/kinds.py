@@ -29,7 +29,8 @@ Simulator = Callable[[Any, np.ndarray, np.ndarray, np.ndarray, float], np.ndarra
 class Parameter:
     """One fitted parameter: its name (with its unit's suffix), unit, bounds, meaning and
     whether the least-squares fit moves it (a non-smooth one, the dead band, is taken from the
-    data and held)."""
+    data and held; with a ``step``, its neighbours one step either side are tried after the
+    fit and the best kept, the others refitted)."""
 
     name: str
     unit: str
@@ -37,6 +38,7 @@ class Parameter:
     high: float
     doc: str
     fitted: bool = True
+    step: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -141,7 +143,7 @@ SERVO = ModelKind(
         Parameter("acceleration_rad_s2", "rad/s^2", 0.1, 1e5, "acceleration limit"),
         Parameter("position_gain_1_s", "1/s", 0.0, 1e3, "position loop gain"),
         Parameter("dead_band_rad", "rad", 0.0, 0.2, "error a shaft at rest does not correct",
-                  fitted=False),
+                  fitted=False, step=2.0 * math.pi / 4096),
         Parameter("backlash_rad", "rad", 0.0, 0.2, "play between motor and shaft")),
     servo.simulate, _servo_guess, _servo_emulator, ("dead_time_s", "acceleration_rad_s2"))
 """The SM150's model (:mod:`hil.identify.servo`)."""
