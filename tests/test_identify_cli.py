@@ -115,7 +115,7 @@ def _replay_fit(capsys: pytest.CaptureFixture[str], run: Path, config: Path, out
                 ) -> float:
     capsys.readouterr()
     assert main(["replay", str(run), "--on", str(config), "--device", "rudder",
-                 "--duration", "5", "--out", str(out)]) == 0
+                 "--duration", "3", "--out", str(out)]) == 0
     line = capsys.readouterr().out
     return float(line.split("recorded ")[1].split(" %")[0])
 
