@@ -18,8 +18,16 @@ from drivers.feetech.memory import REGISTERS  # noqa: E402
 Sdk = tuple[SmsServoEmulator, Any, Any]
 
 
+SDK_LATENCY_TIMER_MS = 100
+"""The SDK waits twice its USB adapter's latency timer (16 ms) plus the frame for a reply, then
+parses what came: an emulator thread that a loaded machine (the suite's parallel workers on
+2 cores) kept from the CPU for 35 ms gave it a partial reply, and an IndexError inside the SDK.
+The SDK's own setting for a slow adapter, so the tests check the protocol, not the load."""
+
+
 @pytest.fixture
-def sdk() -> Iterator[Sdk]:
+def sdk(monkeypatch: pytest.MonkeyPatch) -> Iterator[Sdk]:
+    monkeypatch.setattr(scs.port_handler, "LATENCY_TIMER", SDK_LATENCY_TIMER_MS)
     emulator = SmsServoEmulator.from_options("rudder", {"id": 3, "model_number": 0x0C09,
                                                         "slew_rate_rad_s": 8.0,
                                                         "acceleration_rad_s2": 5000.0})
