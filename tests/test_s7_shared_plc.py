@@ -332,7 +332,11 @@ def test_hil_emulate_serves_devices_naming_one_plc_with_one_soft_plc(tmp_path: P
 def test_four_drives_built_and_closed_at_once_share_one_process_and_leave_none() -> None:
     """The sharing is thread-safe: four devices built together get one process; closed
     together from four threads, the last close stops it (the leak check sees no child)."""
-    sections = {f"d{i}": section(10 + 2 * i, 11 + 2 * i) for i in range(4)}
+    # eight connections at once to one soft-PLC (each driver's reachability probe, then its
+    # client), whose server (python-snap7's) listens with a backlog of 5: under load its accept
+    # thread lags, the kernel drops a SYN and TCP sends it again after 1 s, the default bound
+    sections = {f"d{i}": section(10 + 2 * i, 11 + 2 * i) | {"reconnect": {
+        "connect_timeout_s": 3.0}} for i in range(4)}
     with ThreadPoolExecutor(max_workers=4) as pool:
         devices = list(pool.map(lambda item: open_device(URL, item[0], item[1]),
                                 sections.items()))
