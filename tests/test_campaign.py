@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -164,8 +165,10 @@ def test_sixteen_points_on_a_local_cluster_match_the_serial_run(tmp_path: Path) 
     serial, cluster = tmp_path / "serial", tmp_path / "cluster"
     assert main(["sweep", str(CONFIG), "--out", str(serial), "--workers", "1", *SIXTEEN]) == 0
     done = subprocess.run([*HIL, "sweep", str(CONFIG), "--out", str(cluster), "--workers", "2",
-                           *SIXTEEN], capture_output=True, text=True, timeout=200)
+                           "--dashboard", *SIXTEEN], capture_output=True, text=True, timeout=200)
     assert done.returncode == 0, done.stderr
+    [dashboard] = [line for line in done.stderr.splitlines() if line.startswith("dask dash")]
+    assert re.fullmatch(r"dask dashboard: http://127\.0\.0\.1:\d+/status", dashboard)
     a, b = read_summary(serial), read_summary(cluster)
     assert len(a) == 16 and all(r["status"] == "completed" for r in a)
     assert _deterministic(a) == _deterministic(b)

@@ -2,7 +2,9 @@
 
 ``workers=1`` runs the points in this process, in order. Otherwise the points are tasks on a
 dask cluster: an embedded ``LocalCluster`` of ``workers`` single-threaded worker processes
-(0: one per core) bound to 127.0.0.1 with no dashboard, or the existing cluster whose scheduler
+(0: one per core) bound to 127.0.0.1, its scheduler's HTTP server on 127.0.0.1 and a free port
+with dask's dashboard on it only when asked (never distributed's default port 8787, which
+``dashboard_address=None`` still took), or the existing cluster whose scheduler
 is at ``scheduler`` (its workers must see the campaign's directory: a shared filesystem). The
 scheduler reruns the tasks of a worker that is lost; a task that loses
 ``distributed.scheduler.allowed-failures`` workers is recorded as an error of its point.
@@ -29,24 +31,35 @@ from hil.sim.run import cores
 OnDone = Callable[[dict[str, Any]], None]
 """Called with each point's summary row as the point finishes."""
 
+OnDashboard = Callable[[str], None]
+"""Called with the address of the cluster's dashboard once the cluster is up."""
+
 
 def run_points(base: Mapping[str, Any], file: str, points: Sequence[Point], out_dir: Path,
-               on_done: OnDone, workers: int = 0, scheduler: str = "") -> None:
+               on_done: OnDone, workers: int = 0, scheduler: str = "",
+               dashboard: bool = False, on_dashboard: OnDashboard | None = None) -> None:
     """Run every point of ``points`` (config data ``base`` read from ``file``) into
-    ``out_dir``; ``on_done(row)`` as each finishes, in the order they finish."""
+    ``out_dir``; ``on_done(row)`` as each finishes, in the order they finish. With
+    ``dashboard``, the embedded cluster serves dask's dashboard on 127.0.0.1 (a free port);
+    ``on_dashboard(address)`` is told where it is (an existing cluster's own, if it has one)."""
     if not points:
         return
     if workers == 1 and not scheduler:
         for point in points:
             on_done(run_point(base, file, point, str(out_dir)))
         return
-    with _client(workers or cores(), scheduler) as client:
+    with cluster_client(workers or cores(), scheduler, dashboard) as client:
+        if dashboard and on_dashboard is not None and client.dashboard_link:
+            on_dashboard(str(client.dashboard_link))
         _run_on(client, base, file, points, out_dir, on_done)
 
 
 @contextlib.contextmanager
-def _client(workers: int, scheduler: str) -> Iterator[Any]:
-    """A dask client of the cluster at ``scheduler``, or of an embedded LocalCluster."""
+def cluster_client(workers: int, scheduler: str = "", dashboard: bool = False
+                   ) -> Iterator[Any]:
+    """A dask client of the cluster at ``scheduler``, or of an embedded LocalCluster of
+    ``workers`` processes on 127.0.0.1 (its dashboard on 127.0.0.1 and a free port with
+    ``dashboard``, else none)."""
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -59,7 +72,12 @@ def _client(workers: int, scheduler: str) -> Iterator[Any]:
         return
     with _sigint_ignored():  # inherited by the worker processes: Ctrl-C is for this one
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", scheduler_port=0, dashboard_address=None,
+                               host="127.0.0.1", scheduler_port=0,
+                               # the scheduler's HTTP server (health, metrics, and the
+                               # dashboard's pages when asked) on loopback and a free port:
+                               # None would be distributed's 8787, taken by a second campaign
+                               dashboard_address="127.0.0.1:0",
+                               scheduler_kwargs={"dashboard": dashboard},
                                worker_dashboard_address=None, silence_logs=logging.ERROR)
     with cluster, Client(cluster) as client:
         yield client

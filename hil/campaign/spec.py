@@ -116,6 +116,9 @@ class CampaignSpec:
     scheduler: str = field(default="", metadata={
         "doc": "address of an existing dask scheduler (tcp://HOST:8786); empty: embedded",
         "unit": ""})
+    dashboard: bool = field(default=False, metadata={
+        "doc": "serve dask's dashboard of the embedded cluster on 127.0.0.1 (a free port; "
+               "hil sweep prints its address)", "unit": ""})
 
     def __post_init__(self) -> None:
         for i, name in enumerate(self.controllers):

@@ -70,7 +70,7 @@ def _pair(flag: str, arg: str) -> tuple[str, str]:
 def campaign_of(config: Config, grid: Sequence[str] = (), vary: Sequence[str] = (),
                 monte_carlo: int | None = None, controllers: Sequence[str] | None = None,
                 seed: int | None = None, workers: int | None = None,
-                scheduler: str | None = None) -> CampaignSpec:
+                scheduler: str | None = None, dashboard: bool | None = None) -> CampaignSpec:
     """The config's ``campaign:`` section with the command's flags applied: ``--grid KEY=a,b``
     and ``--vary KEY=DIST`` add (or replace) an axis or a drawn key, the others replace."""
     section = config.sections.get(SECTION)
@@ -86,7 +86,7 @@ def campaign_of(config: Config, grid: Sequence[str] = (), vary: Sequence[str] = 
         new_vary[key] = text
     changes: dict[str, Any] = {"grid": new_grid, "vary": new_vary}
     for name, value in (("monte_carlo", monte_carlo), ("seed", seed), ("workers", workers),
-                        ("scheduler", scheduler)):
+                        ("scheduler", scheduler), ("dashboard", dashboard)):
         if value is not None:
             changes[name] = value
     if controllers is not None:
@@ -127,9 +127,11 @@ def check_campaign(config: Config, spec: CampaignSpec) -> None:
 
 
 def run_campaign(config: Config, spec: CampaignSpec, out_dir: str | Path,
-                 progress: Callable[[int, int], None] | None = None) -> CampaignResult:
+                 progress: Callable[[int, int], None] | None = None,
+                 on_dashboard: Callable[[str], None] | None = None) -> CampaignResult:
     """Run (or resume) the campaign ``spec`` on ``config`` into ``out_dir``: points already
-    finished there are read, the others run; ``progress(done, total)`` as points finish. The
+    finished there are read, the others run; ``progress(done, total)`` as points finish;
+    ``on_dashboard(address)`` when ``spec.dashboard`` and the cluster has one. The
     summary is written even when Ctrl-C cuts the campaign short (then KeyboardInterrupt
     propagates)."""
     check_campaign(config, spec)
@@ -163,7 +165,8 @@ def run_campaign(config: Config, spec: CampaignSpec, out_dir: str | Path,
         if config.has_devices:
             run_bench_points(base, config.file, todo, out, done, config.flags)
         else:
-            run_points(base, config.file, todo, out, done, spec.workers, spec.scheduler)
+            run_points(base, config.file, todo, out, done, spec.workers, spec.scheduler,
+                       spec.dashboard, on_dashboard)
     except KeyboardInterrupt:
         result.interrupted = True
         raise

@@ -48,6 +48,9 @@ def add_parser(sub: Any) -> None:
                        help="dask workers (default one per core; 1: in this process)")
     sweep.add_argument("--scheduler", metavar="ADDRESS",
                        help="an existing dask scheduler (tcp://HOST:8786)")
+    sweep.add_argument("--dashboard", action="store_true", default=None,
+                       help="serve dask's dashboard of the embedded cluster on 127.0.0.1 "
+                       "and print its address")
     sweep.add_argument("--duration", metavar="S", type=float, help="simulated duration [s]")
     sweep.add_argument("--no-figures", action="store_true", help="do not draw the figures")
     sweep.set_defaults(handler=cmd_sweep)
@@ -72,7 +75,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if value is not None and value < 0:
             raise ConfigError(flag, "a whole number >= 0", value, config.file)
     spec = campaign_of(config, args.grid, args.vary, args.monte_carlo, args.controllers,
-                       args.seed, args.workers, args.scheduler)
+                       args.seed, args.workers, args.scheduler, args.dashboard)
     check_campaign(config, spec)  # a mistake stops here, before a directory is made
     console, err_console = Console(), Console(stderr=True)
     target = out_dir(args, f"{config.name}-sweep")
@@ -84,7 +87,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
-        result = run_campaign(config, spec, target, progress)
+        def dashboard(address: str) -> None:
+            err_console.print(f"dask dashboard: {address}", markup=False)
+
+        result = run_campaign(config, spec, target, progress, dashboard)
     if result.resumed:
         err_console.print(f"resumed: {result.resumed} point(s) already finished, "
                           f"ran {result.ran}", markup=False)
