@@ -101,6 +101,10 @@ STALL_AFTERMATH_S = 2.0
 """For this long after a stall, a device that fails is reported as the stall's consequence
 (a drive's own watchdog, 0.5 s by default, trips during the stall; its fault is read once
 the exchanges resume) [s]."""
+WITNESS_CATCH_UP_S = 0.01
+"""How long a stall that no host pause explains waits for the witness before it is named the
+controller's [s]: after a pause of the whole host the controller (SCHED_FIFO) may see its stall
+before the witness (on another CPU, waking every 1 ms) has published the pause."""
 PAUSE_MARGIN_S = 0.005
 """How far a host pause the witness saw may lie from a stall or an overrun and still explain
 it (both are judged by wakes a few milliseconds apart) [s]."""
@@ -425,10 +429,7 @@ class ControlLoop:
         assert watch is not None
         for stall in watch.since(self.stalls_seen):
             self.stalls_seen += 1
-            pause = (None if self.host_pauses is None else
-                     self.host_pauses.overlapping(stall.start, stall.end, PAUSE_MARGIN_S))
-            if pause is not None and not stall.explained_by(pause[1], watch.threshold_s):
-                pause = None
+            pause = self._pause_across(stall, watch.threshold_s)
             at = stall.start - t0
             if pause is not None:
                 sentence = (f"the host paused for {pause[1]:.2f} s at t = {at:.2f} s (every "
@@ -449,6 +450,20 @@ class ControlLoop:
             if self.real_devices and stall.length_s > limit:
                 raise StallStop(f"{sentence}: with real actuators a stall longer than "
                                 f"bench.max_stall_s = {limit:g} s stops the run")
+
+    def _pause_across(self, stall: Stall, threshold_s: float) -> tuple[float, float] | None:
+        """The host pause the witness saw that explains ``stall`` (start, length [s]), None
+        when none does within :data:`WITNESS_CATCH_UP_S` of asking (no witness: None)."""
+        if self.host_pauses is None:
+            return None
+        give_up = time.monotonic() + WITNESS_CATCH_UP_S
+        while True:
+            pause = self.host_pauses.overlapping(stall.start, stall.end, PAUSE_MARGIN_S)
+            if pause is not None and stall.explained_by(pause[1], threshold_s):
+                return pause
+            if time.monotonic() >= give_up:
+                return None
+            time.sleep(0.0005)   # the witness publishes within its period once it runs
 
     def _host_paused(self, start: float, end: float) -> bool:
         """Whether the witness saw a host pause across [start, end] [s, monotonic]."""
