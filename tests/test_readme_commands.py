@@ -5,7 +5,6 @@ machine (the same venv, the same install, the same test command)."""
 from __future__ import annotations
 
 import re
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -37,16 +36,10 @@ def test_the_two_commands_make_two_environments() -> None:
 
 
 def test_ci_runs_the_readmes_test_command_in_its_environment() -> None:
-    """.ci/run reads its test command out of README.md (so the two cannot drift), runs it in
-    its own shell (``eval``: the venv it activates stays active) and lints in that
-    environment; what it reads is the README's command word for word."""
+    """.ci/run runs the README's test command word for word, as a line of its own in its own
+    shell (the venv it activates stays active), then lints in that environment."""
     _, tests = quick_start()
-    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
-    extract = ci[ci.index("readme_test_command() {"):ci.index("\n}\n") + 3]
-    read = subprocess.run(["bash", "-c", f"{extract}\nreadme_test_command"], cwd=ROOT,
-                          capture_output=True, text=True, check=True, timeout=10).stdout
-    assert read.strip() == tests
-    lines = ci.splitlines()
-    after = lines[lines.index('eval "$command"') + 1:]
-    assert "ruff check ." in after and "mypy" in after
-    assert tests not in ci  # not a copy: README.md is the one place the command is written
+    lines = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert lines.count(tests) == 1
+    after = lines[lines.index(tests) + 1:]
+    assert after[:2] == ["ruff check .", "mypy"]
