@@ -12,6 +12,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from hil.identify.signals import delayed_changes
+
 STEP_S = 0.001
 """Integration step of the simulation [s] (the emulated drive's sub-step)."""
 
@@ -21,9 +23,7 @@ def simulate(theta: Sequence[float], t_sp: np.ndarray, sp: np.ndarray, t_out: np
     """The speed [rad/s] at the times ``t_out`` [s] for speed setpoints ``sp`` [rad/s] sent
     at ``t_sp`` [s] (both increasing), from a steady ``y0`` [rad/s]."""
     dead, tau, accel = (float(v) for v in theta)
-    changes = np.flatnonzero(np.diff(sp, prepend=np.nan) != 0.0)
-    ev_t = (t_sp[changes] + dead).tolist()
-    ev_g = sp[changes].tolist()
+    ev_t, ev_g = delayed_changes(t_sp, sp, dead)
     out = np.empty(len(t_out))
     n = ramp = target = y0
     t = float(t_out[0]) if len(t_out) else 0.0

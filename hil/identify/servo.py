@@ -15,6 +15,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from hil.identify.signals import delayed_changes
+
 STEP_S = 0.001
 """Integration step of the simulation [s]."""
 
@@ -25,9 +27,7 @@ def simulate(theta: Sequence[float], t_sp: np.ndarray, sp: np.ndarray, t_out: np
     ``t_sp`` [s] (both increasing), from rest at ``y0`` [rad]."""
     dead, vmax, amax, gain, band, play = (float(v) for v in theta)
     half = 0.5 * play
-    changes = np.flatnonzero(np.diff(sp, prepend=np.nan) != 0.0)
-    ev_t = (t_sp[changes] + dead).tolist()
-    ev_g = sp[changes].tolist()
+    ev_t, ev_g = delayed_changes(t_sp, sp, dead)
     out = np.empty(len(t_out))
     motor = shaft = y0
     vel, goal, t = 0.0, y0, float(t_out[0]) if len(t_out) else 0.0

@@ -77,3 +77,12 @@ class Signal:
         phases = -math.pi * np.arange(1, 9) * np.arange(0, 8) / 8
         total = np.sin(2.0 * math.pi * np.outer(tau, freqs) + phases).sum(axis=-1)
         return np.clip(a * total / 8.0 * 1.6, -a, a)
+
+
+def delayed_changes(t_sp: np.ndarray, sp: np.ndarray, dead_s: float
+                    ) -> tuple[list[float], list[float]]:
+    """The times [s] at which a device that answers ``dead_s`` [s] late sees its setpoint
+    change, and the setpoint it changes to, for setpoints ``sp`` sent at ``t_sp`` [s] (the
+    first one counts as a change): the events a device model is simulated between."""
+    changes = np.flatnonzero(np.diff(sp, prepend=np.nan) != 0.0)
+    return (t_sp[changes] + dead_s).tolist(), sp[changes].tolist()
