@@ -33,7 +33,7 @@ from web_browser import (
 
 from hil.data.rundir import read_events, read_json
 
-pytestmark = [pytest.mark.bench, pytest.mark.timeout(150)]
+pytestmark = [pytest.mark.bench, pytest.mark.timeout(170)]
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "bench_configs" / "v90_sm150.yaml"
@@ -41,6 +41,11 @@ HIL = str(Path(sys.executable).with_name("hil"))
 FAULT_T = 15.0
 """When the injected fault is due [s of the run]: after the page is open (the scope and the
 browser start in ~6 s on a loaded 2-core machine)."""
+RUN_S = 140.0
+"""The run's length [s]: longer than the scene takes (~35 s at load 2, Selenium's calls take
+0.3-3 s each on a loaded 2-core machine), so that it is the Stop button that ends the run,
+never its duration (a CI run at 45 s saw the run complete by itself before the click); the
+module's timeout bounds it."""
 CHOSEN = "psi"
 """The column the test adds to the first chart (rad)."""
 
@@ -105,7 +110,7 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
     seen = Scene(run_dir=tmp / "run", screenshot=tmp / "scope.png")
     run = subprocess.Popen(
         [HIL, "run", str(CONFIG), "--out", str(seen.run_dir), "--no-live", "--no-figures",
-         "--duration", "45", "--fault", f"rudder:drop_replies@t={FAULT_T:g}:n=1",
+         "--duration", f"{RUN_S:g}", "--fault", f"rudder:drop_replies@t={FAULT_T:g}:n=1",
          "--web", "--port", "0"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     scope: subprocess.Popen[str] | None = None
