@@ -172,7 +172,8 @@ def least_effort(actuators: list[Actuator], q: list[float], x: float, n: float, 
                  ) -> float:
     """The least ``sum q e^2`` over the efforts within their ranges that give (x, n) at u,
     by brute force: every choice of free, lower and upper actuators, the free ones by the
-    weighted minimum-norm solution (numpy), kept when it meets (x, n) and the bounds."""
+    weighted minimum-norm solution (numpy), kept when it meets (x, n) to 1e-9 of the largest
+    force and the bounds: a looser match lets a cheaper wrong choice through."""
     cols = [a.column(u) for a in actuators]
     lo = [a.effort_range[0] for a in actuators]
     hi = [a.effort_range[1] for a in actuators]
@@ -195,7 +196,7 @@ def least_effort(actuators: list[Actuator], q: list[float], x: float, n: float, 
             continue
         got_x = sum(c[0] * v for c, v in zip(cols, e, strict=True))
         got_n = sum(c[2] * v for c, v in zip(cols, e, strict=True))
-        if abs(got_x - x) <= 1e-7 * scale and abs(got_n - n) <= 1e-7 * scale:
+        if abs(got_x - x) <= 1e-9 * scale and abs(got_n - n) <= 1e-9 * scale:
             best = min(best, sum(qi * v * v for qi, v in zip(q, e, strict=True)))
     return best
 
@@ -206,6 +207,8 @@ def least_effort(actuators: list[Actuator], q: list[float], x: float, n: float, 
        excess=st.sampled_from([1.0, 1.0, 3.0]))
 # beyond reach at u = 1e-4 m/s, the rudder's 4e-6 N m is no reason to put it on its stop
 @example(which="over", u=1e-4, fractions=[1.0, 0.0, 1.0, 0.0], excess=3.0)
+# an oracle that took forces within 1e-7 of scale for equal found a choice 2e-7 cheaper here
+@example(which="quad", u=0.00390625, fractions=[0.0, 1.0, 0.0, 0.0], excess=3.0)
 def test_the_efforts_are_the_least_that_give_the_allocated_forces(
         which: str, u: float, fractions: list[float], excess: float) -> None:
     """Least effort (step 3), inside reach and at the saturated ends alike, against an
@@ -220,7 +223,9 @@ def test_the_efforts_are_the_least_that_give_the_allocated_forces(
     n = sum(c[2] * v for c, v in zip(cols, e, strict=True))
     q = [a.weight / max(-a.effort_range[0], a.effort_range[1]) ** 2 for a in actuators]
     cost = sum(qi * v * v for qi, v in zip(q, e, strict=True))
-    assert cost <= least_effort(actuators, q, x, n, u) * (1 + 1e-7) + 1e-12
+    least = least_effort(actuators, q, x, n, u)
+    assert math.isfinite(least)   # the oracle found the allocation's forces reachable
+    assert cost <= least * (1 + 1e-7) + 1e-12
 
 
 def test_a_non_finite_demand_counts_as_zero_in_its_axis() -> None:
