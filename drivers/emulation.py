@@ -1,10 +1,11 @@
 """Run an emulator in a child process, as a real device would be: separate from the driver.
 
-The child builds the emulator registered for MODEL (the ``hil.emulators`` entry point, see
-:mod:`drivers.plugins`), starts it,
-sends back the URL its production driver opens (``s7://127.0.0.1:PORT``, ``/dev/pts/N?...``)
-and serves until the parent says stop or goes away (the pipe closes). ``close()`` stops and
-reaps the child; it is idempotent and bounded in time.
+The child (``python -m drivers.emulator_main``: a fresh interpreter that imports only the
+emulator's own modules) builds the emulator registered for MODEL (the ``hil.emulators`` entry
+point, see :mod:`drivers.plugins`), starts it, sends back the URL its production driver opens
+(``s7://127.0.0.1:PORT``, ``/dev/pts/N?...``) and serves until the parent says stop or goes
+away (the connection closes). ``close()`` stops and reaps the child; it is idempotent and
+bounded in time.
 
 Several devices can share one emulator process (``emu://v90?plc=stern``: two drives behind one
 soft-PLC): :func:`share` gives each its :class:`EmulatorShare`. The first device to arrive
@@ -17,8 +18,10 @@ emulator as that device (its ``member``), its ``kill`` kills the whole process.
 from __future__ import annotations
 
 import contextlib
-import multiprocessing as mp
 import signal
+import socket
+import subprocess
+import sys
 import threading
 from collections.abc import Mapping
 from multiprocessing.connection import Connection
@@ -33,8 +36,16 @@ START_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 5.0
 
 
-def _child_main(model: str, name: str, options: object, conn: Connection) -> None:
-    """Entry point of the emulator's process."""
+CHILD_MODULE = "drivers.emulator_main"
+"""The child's entry point (``python -m``). A multiprocessing ``spawn`` child re-imports the
+parent's main module first (the ``hil`` command's or pytest's, ~0.5 s more per emulator); this
+one imports what the emulator needs and no more: an emulator starts in ~0.3 s."""
+
+
+def serve(model: str, name: str, options: object, conn: Connection) -> None:
+    """The emulator's process: build and start the emulator, report ``("ready", url)`` (or
+    ``("error", sentence)``) and serve ``call`` requests until ``stop`` or the connection
+    closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor decides when we stop
     try:
         emulator = emulator_class(model, f"devices.{name}.url").from_options(name, options)
@@ -77,7 +88,7 @@ class EmulatorProcess:
         self.name = name
         self.options = dict(options) if isinstance(options, Mapping) else options
         self.url: str | None = None
-        self._process: mp.process.BaseProcess | None = None
+        self._process: subprocess.Popen[bytes] | None = None
         self._conn: Connection | None = None
         self._call_lock = threading.Lock()   # one request and its answer at a time
 
@@ -86,22 +97,29 @@ class EmulatorProcess:
         return self._process.pid if self._process else None
 
     def start(self) -> str:
-        """Spawn the child and return the URL of the emulated device."""
-        ctx = mp.get_context("spawn")
-        parent_conn, child_conn = ctx.Pipe()
-        process = ctx.Process(target=_child_main, name=f"hil-emu-{self.model}",
-                              args=(self.model, self.name, self.options, child_conn),
-                              daemon=True)
-        process.start()
-        child_conn.close()
-        self._process, self._conn = process, parent_conn
-        if not parent_conn.poll(START_TIMEOUT_S):
+        """Start the child and return the URL of the emulated device. The child is given
+        this process's ``sys.path`` first (an emulator a test or a plug-in put on it), then
+        what to build, over a socket pair that is all it inherits."""
+        ours, theirs = socket.socketpair()
+        with theirs:
+            process = subprocess.Popen(
+                [sys.executable, "-m", CHILD_MODULE, str(theirs.fileno())],
+                pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
+        conn = Connection(ours.detach())
+        self._process, self._conn = process, conn
+        try:
+            conn.send(list(sys.path))
+            conn.send((self.model, self.name, self.options))
+            ready = conn.poll(START_TIMEOUT_S)
+        except OSError:   # the child died before it read what to build
+            ready = True
+        if not ready:
             self.close()
             raise DeviceConnectionError(
                 f"{self.name}: emulator {self.model} did not start within {START_TIMEOUT_S:g} s")
         try:
-            kind, payload = parent_conn.recv()
-        except EOFError:
+            kind, payload = conn.recv()
+        except (EOFError, OSError):
             self.close()
             raise DeviceConnectionError(
                 f"{self.name}: emulator {self.model} exited during start-up") from None
@@ -129,7 +147,7 @@ class EmulatorProcess:
 
     def kill(self) -> None:
         """Kill the child abruptly (a fault: the device vanishes)."""
-        if self._process is not None and self._process.is_alive():
+        if self._process is not None and self._process.poll() is None:
             self._process.kill()
 
     def close(self) -> None:
@@ -140,11 +158,11 @@ class EmulatorProcess:
             with contextlib.suppress(OSError, ValueError):
                 conn.send("stop")
         if process is not None:
-            process.join(STOP_TIMEOUT_S)
-            if process.is_alive():
+            try:
+                process.wait(STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
                 process.kill()
-                process.join(STOP_TIMEOUT_S)
-            process.close()
+                process.wait(STOP_TIMEOUT_S)
         if conn is not None:
             conn.close()
 

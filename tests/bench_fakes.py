@@ -16,6 +16,7 @@ declares one fault kind of its own. Both are registered as entry points by the t
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -142,6 +143,11 @@ class LagEmulator:
     def injected_faults(self) -> list[tuple[str, dict[str, Any]]]:
         """What was injected so far (for ``EmulatorProcess.call``)."""
         return list(self.injected)
+
+    @staticmethod
+    def imported() -> list[str]:
+        """The modules its process has imported (for ``EmulatorProcess.call``)."""
+        return sorted(sys.modules)
 
 
 _CONTRACT: type[Emulator] = LagEmulator

@@ -146,3 +146,22 @@ def test_a_non_finite_plant_state_stops_the_run(tmp_path: Path) -> None:
     assert 30 <= metrics["ticks"] < 100
     kinds = [e["kind"] for e in read_events(tmp_path / "events.jsonl")]
     assert "fault_injected" in kinds and "safe_state" in kinds
+
+
+@pytest.mark.timeout(60)
+def test_a_start_later_than_the_start_lead_is_a_notice_and_the_run_goes_on(tmp_path: Path
+                                                                           ) -> None:
+    """With no lead at all, the controller builds its law after the start time: the run says
+    how late it was ready and which setting buys the time; with the default lead it says
+    nothing."""
+    assert _run(_config(0.3, start_lead_s=0.0), tmp_path / "none") == 0
+    notices = read_json(tmp_path / "none" / "metrics.json")["notices"]
+    late = [n for n in notices if "bench.start_lead_s = 0 s" in n]
+    assert len(late) == 1, notices
+    assert late[0].startswith("the controller was ready for its first tick ")
+    assert float(late[0].split("tick ")[1].split(" s")[0]) > 0.0
+    events = read_events(tmp_path / "none" / "events.jsonl")
+    assert [e["message"] for e in events if e["kind"] == "notice"] == notices
+    assert _run(_config(0.3), tmp_path / "default") == 0
+    assert not any("start_lead_s" in n
+                   for n in read_json(tmp_path / "default" / "metrics.json")["notices"])

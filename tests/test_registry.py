@@ -6,6 +6,9 @@ what the bench finds by type."""
 from __future__ import annotations
 
 import importlib.metadata as metadata
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -61,7 +64,7 @@ def test_a_fake_backend_registered_as_an_entry_point_is_found_by_its_url_scheme(
 def test_a_fake_emulator_registered_as_an_entry_point_is_found_by_its_model(
         entry_points: RegisterEntryPoint) -> None:
     _register_fakes(entry_points)
-    # the emulator process (spawned) finds it through the same entry point, and hands the
+    # the emulator process (started apart) finds it through the same entry point, and hands the
     # registered lag backend its URL
     device = registry.open_device("emu://lagemu", "rudder", {"emulator": {"signal": "angle_rad"}})
     try:
@@ -81,6 +84,10 @@ def test_a_fake_emulator_registered_as_an_entry_point_is_found_by_its_model(
         process.call("inject", "stick", 0.5)
         assert process.call("injected_faults") == [("stick", {"duration_s": 1.0}),
                                                    ("stick", {"duration_s": 0.5})]
+        # its process imported the emulator's modules, not this process's main (pytest's)
+        imported = set(process.call("imported"))
+        assert {"bench_fakes", "drivers.emulation"} <= imported
+        assert not {"pytest", "_pytest"} & imported
     finally:
         device.close()
     assert process.pid is None  # closing the driver stopped its emulator
@@ -174,3 +181,29 @@ def test_an_emulators_inject_is_checked_against_its_declared_kinds() -> None:
                                           r"angle_sensor, overheat, overcurrent, overload or "
                                           r"an integer in \[1, 255\], got 'meteor'"):
         emulator.inject("error_bits", "meteor")
+
+
+MAIN = """
+import os, sys
+with open(os.environ["HIL_TEST_MAIN_RUNS"], "a") as runs:
+    runs.write(__name__ + "\\n")
+if __name__ == "__main__":
+    from drivers.emulation import EmulatorProcess
+    with EmulatorProcess("sm150", "rudder") as emulator:
+        print(emulator.url)
+"""
+"""A program's main script that records each time it is run (as ``__main__``, or again as
+``__mp_main__`` in a child that multiprocessing's ``spawn`` started) and starts an emulator."""
+
+
+@pytest.mark.timeout(30)
+def test_an_emulator_s_process_does_not_run_the_program_s_main_script_again(tmp_path: Path
+                                                                            ) -> None:
+    script, runs = tmp_path / "main.py", tmp_path / "runs.txt"
+    script.write_text(MAIN, encoding="utf-8")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=20, env={**os.environ, "HIL_TEST_MAIN_RUNS": str(runs)})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("/dev/pts/")   # the emulator started and served its pty
+    assert runs.read_text().split() == ["__main__"]
+

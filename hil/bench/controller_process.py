@@ -521,6 +521,13 @@ class ControlLoop:
         clock = self.clock
         t0 = self.words.f[self.words.slot("t0")]
         self.enable_devices(t0)  # everything else is set up: the drive's enable comes last
+        late_s = time.monotonic() - t0
+        if late_s > 0.0:
+            self.outbox.event("notice", tick=0, t=0.0, message=(
+                f"the controller was ready for its first tick {late_s:.3f} s after the start "
+                "time: building the law and enabling the drives took longer than "
+                f"bench.start_lead_s = {self.settings.start_lead_s:g} s, so the first ticks "
+                "were late (raise bench.start_lead_s)"))
         # the steps, bound once (a method looked up per tick costs as much as a field write)
         outbox, st, i_surge = self.outbox, self.st, self.i_surge
         read_state, control = self.read_state, self.control

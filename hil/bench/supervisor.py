@@ -66,10 +66,6 @@ if TYPE_CHECKING:
 POLL_S = 0.05
 """Period of the supervisor's watch [s]: rows, events, liveness, dashboard."""
 
-START_LEAD_S = 0.5
-"""How far ahead of ``go`` the common start time is set [s]: time for the controller to
-enable the drives."""
-
 FLUSH_S = 0.1
 """Longest time a row stays in the supervisor's memory once drained from the ring, before it
 is handed to the table's writer process [s]: a ``kill -9`` of the supervisor loses at most this
@@ -310,7 +306,7 @@ class Supervisor:
         for device, pid in ready.emulator_pids.items():
             self._pids[f"emulator:{device}"] = pid
         words = self.words
-        t0 = time.monotonic() + START_LEAD_S
+        t0 = time.monotonic() + settings.start_lead_s
         self.outcome.t0_monotonic = t0
         words.f[words.slot("t0")] = t0
         words.u[words.slot("go")] = 1
@@ -336,7 +332,7 @@ class Supervisor:
             else None
         witness = PauseWitness(fifo_priority=priority,
                                cpus=cpus_other_than(cpu_index(rt.controller_cpu)),
-                               publish=block)
+                               publish=block, context=child_context())
         witness.start()
         self.witness = witness
         if witness.pid is not None:
@@ -370,7 +366,8 @@ class Supervisor:
         settings, words = self.settings, self.words
         i_beat = words.slot("controller_heartbeat")
         last_beat, beat_at = -1, time.monotonic()
-        give_up_at = time.monotonic() + START_LEAD_S + self.duration_s + 30.0
+        give_up_at = (time.monotonic() + self.settings.start_lead_s + self.duration_s
+                      + 30.0)
         stop_deadline: float | None = None
         stop_sent_at = float("inf")
         watched_at = time.monotonic()
@@ -456,6 +453,8 @@ class Supervisor:
     def _child_event(self, message: Event) -> None:
         if message.kind == "stall":
             self.outcome.stalls.append({"tick": int(message.tick), **message.fields})
+        elif message.kind == "notice":
+            self.outcome.notices.append(str(message.fields.get("message", "")))
         self.recorder.event(message.kind, int(message.tick), float(message.t), **message.fields)
 
     def _drain(self, conns: Mapping[str, Connection]) -> None:

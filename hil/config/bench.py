@@ -101,6 +101,11 @@ class BenchSettings:
         "to centre", "s", min=0.0, max=60.0)
     start_timeout_s: float = _f(
         30.0, "how long the processes (and emulators) may take to start", "s", min=1.0)
+    start_lead_s: float = _f(
+        0.2, "how far ahead of the go signal, once every process is ready, the first tick is "
+        "due: time for the controller to build its law and enable the drives (a start later "
+        "than this is a notice: raise it for a drive slower to enable)", "s", min=0.0,
+        max=10.0)
     ring_s: float = _f(10.0, "seconds of tick rows the controller can hand over before the "
                        "recorder must have written them", "s", min=1.0, max=600.0)
     realtime: RealtimeSettings = field(default_factory=RealtimeSettings, metadata={

@@ -33,10 +33,14 @@ from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from types import TracebackType
+from typing import TYPE_CHECKING
 
 from hil.realtime.clock import die_with_parent
 from hil.realtime.shm import SeqlockBlock
 from hil.tick import Layout
+
+if TYPE_CHECKING:
+    from multiprocessing.context import ForkServerContext, SpawnContext
 
 MAX_PAUSES = 100_000
 """The witness keeps at most this many pauses (the first ones)."""
@@ -145,11 +149,15 @@ class PauseWitness:
     from :meth:`start` to :meth:`stop`, in a child process. With ``fifo_priority`` (SCHED_FIFO,
     when permitted; give it one below the run's) busy CPUs do not stop it: what it then sees
     is the host itself pausing (or work of a higher real-time priority). ``cpus``: the CPUs
-    it runs on (None: any; see :func:`cpus_other_than`)."""
+    it runs on (None: any; see :func:`cpus_other_than`). ``context``: how its child is started
+    (multiprocessing's ``spawn`` by default; the bench gives its fork server, whose children
+    start in milliseconds and, like spawned ones, hold none of this process's descriptors)."""
 
     def __init__(self, period_s: float = 0.001, threshold_s: float = 0.002,
                  fifo_priority: int | None = None,
-                 cpus: Collection[int] | None = None, publish: str | None = None) -> None:
+                 cpus: Collection[int] | None = None, publish: str | None = None,
+                 context: SpawnContext | ForkServerContext | None = None) -> None:
+        self.context = context
         self.period_s = period_s
         self.threshold_s = threshold_s
         self.fifo_priority = fifo_priority
@@ -165,10 +173,11 @@ class PauseWitness:
         return None if self._process is None else self._process.pid
 
     def start(self) -> PauseWitness:
-        """Start watching (returns once the child watches). The child is spawned, not forked:
-        a fork would inherit this process's descriptors, such as the write end of a tick
-        table writer's pipe, and hold them open while it lives."""
-        ctx = mp.get_context("spawn")
+        """Start watching (returns once the child watches). The child is spawned (or forked
+        by the given context's fork server), not forked from this process: a fork would
+        inherit its descriptors, such as the write end of a tick table writer's pipe, and hold
+        them open while it lives."""
+        ctx = self.context or mp.get_context("spawn")
         stop_rx, self._stop = ctx.Pipe(duplex=False)
         self._report, report_tx = ctx.Pipe(duplex=False)
         self._process = ctx.Process(target=_watch, name="hil-pause-witness", daemon=True,
