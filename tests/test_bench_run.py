@@ -112,8 +112,14 @@ def emulators() -> Iterator[dict[str, EmulatorProcess]]:
 
 
 def _plain_urls(emulators: dict[str, EmulatorProcess]) -> list[str]:
-    return [arg for name, process in emulators.items()
-            for arg in ("--set", f"devices.{name}.url={process.url}")]
+    """The emulators' own addresses, as a real device's would be given. A run on real devices
+    stops at an overrun storm, which a few 20-40 ms pauses of this shared VM make (seen in a
+    suite run: four within 1.3 s); these tests are about the addresses and the run's end, so
+    the storm's stop is off here (tests/test_stalls_bench.py holds it, on a device marked
+    real)."""
+    return ["--set", "bench.overrun_storm=1000000",
+            *(arg for name, process in emulators.items()
+              for arg in ("--set", f"devices.{name}.url={process.url}"))]
 
 
 # -- one 30 s run on emu:// devices, shared by several assertions ------------------------------
@@ -521,8 +527,8 @@ def test_a_drive_held_in_switching_on_inhibited_is_diagnosed_within_the_enable_t
     assert "bit 6 switching on inhibited" in sentence and "STO active" in sentence
     metrics = run.metrics
     assert metrics["status"] == "faulted" and metrics["exit_code"] == 3 and metrics["ticks"] == 0
-    # the enable (from go, 0.5 s before t0) gave up after its 2 s; then the safe sequence and
-    # the teardown: hil had exited well before the 30 s run would have
+    # the enable (from go, bench.start_lead_s = 0.2 s before t0) gave up after its 2 s; then
+    # the safe sequence and the teardown: hil had exited well before the 30 s run would have
     started = next(e for e in run.events if e["kind"] == "started")
     assert ended_at - started["t0_monotonic"] < 2.0 + 6.0
     assert not [e for e in run.events if e["kind"] == "device_enabled"]
