@@ -2,7 +2,8 @@
 servo emulator on a pty, the soft-PLC on loopback, each in its own process): the "real"
 devices are the project's emulators started with dynamics other than their defaults, which
 the identification is not told (it reads the run's ticks only). One excitation of each device
-is shared by the module's tests (about 18 s of CI in all)."""
+is shared by the module's tests (about 18 s of CI in all), and the profiles identified from it
+are checked in the closed loop: three short runs of the paper's bench (about 30 s more)."""
 
 from __future__ import annotations
 
@@ -18,15 +19,17 @@ import yaml
 
 from hil.cli import main
 
-pytestmark = [pytest.mark.transport, pytest.mark.realtime, pytest.mark.timeout(180)]
+SHIPPED = Path(__file__).resolve().parents[1] / "bench_configs" / "v90_sm150.yaml"
+
+pytestmark = [pytest.mark.bench, pytest.mark.realtime, pytest.mark.timeout(180)]
 
 COUNT = 2.0 * math.pi / 4096
-SERVO = {"slew_rate_rad_s": 2.8, "acceleration_rad_s2": 42.0, "dead_time_s": 0.015,
-         "deadband_counts": 8, "position_gain_1_s": 20.0}
+SERVO: dict[str, object] = {"slew_rate_rad_s": 2.8, "acceleration_rad_s2": 42.0,
+                            "dead_time_s": 0.015, "deadband_counts": 8, "position_gain_1_s": 20.0}
 """The "real" servo: 30 % slower than the default (4.0 rad/s, 60 rad/s^2), a 15 ms dead time,
 an 8-count dead band and a proportional position loop."""
-DRIVE = {"speed_time_constant_s": 0.08, "ramp_up_s": 2.0, "ramp_down_s": 2.0,
-         "dead_time_s": 0.02}
+DRIVE: dict[str, object] = {"speed_time_constant_s": 0.08, "ramp_up_s": 2.0, "ramp_down_s": 2.0,
+                            "dead_time_s": 0.02}
 """The "real" drive: a slower speed loop (0.05 s by default), a ramp limit of 157 rad/s^2
 (314 by default) and a 20 ms dead time."""
 
@@ -133,6 +136,94 @@ def test_replay_fits_the_device_that_made_the_recording_and_the_calibrated_twin_
           f"default emulator {uncalibrated:.1f} %")
     assert same >= 95.0 and calibrated >= 95.0
     assert uncalibrated < calibrated - 5.0
+
+
+TABLE_1 = ("mse_p", "mse_a", "mse_u", "mse_r")
+"""The paper's Table 1: the mean squared errors of position [m^2], attitude [rad^2], surge
+[m^2/s^2] and yaw rate [rad^2/s^2] that ``hil run`` writes into metrics.json."""
+CLOSED_LOOP_S = 4.0
+"""Each closed-loop run and its MSE window, [0, 4] s: the shipped scenario's start, the
+vehicle 11 m off the path, heading across it at 0.1 m/s, turning onto the LOS heading with the
+rudder at its stops and the propeller ramping up to 1 m/s. Both devices' dynamics shape it.
+After it (about 4 s) the "real" servo's 15 ms dead time and 50 ms position loop make the
+shipped yaw gains limit-cycle (the rudder from stop to stop, r ~1 rad/s), which the default
+emulator never does; the limit cycle's MSEs differ up to 3x from run to run on the same
+device, so no window after 4 s can compare two devices within 10 %."""
+TWIN_WITHIN = 0.10
+"""The calibrated twin's Table 1 metrics against the real device's: the issue's 10 %."""
+DEFAULT_FURTHER = 0.05
+"""How much further off the uncalibrated emulator must be than the twin, per metric
+[fraction of the real device's value]."""
+
+
+def _bench_config(path: Path, emulators: dict[str, dict[str, object]]) -> Path:
+    """The paper's bench (bench_configs/v90_sm150.yaml) with each named device's emulator
+    options set over the shipped ones; with a ``profile``, the shipped keys the profile sets
+    are dropped first (a config's own keys win over its profile's)."""
+    data = yaml.safe_load(SHIPPED.read_text(encoding="utf-8"))
+    for device, options in emulators.items():
+        section = data["devices"][device]["emulator"]
+        if "profile" in options:
+            profile = yaml.safe_load(Path(str(options["profile"])).read_text(encoding="utf-8"))
+            for key in profile["emulator"]:
+                section.pop(key, None)
+        section |= options
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    return path
+
+
+DISTURBED_RUNS = 2
+"""Runs of one device set that may be discarded because the host disturbed them (see
+:func:`_table_1`)."""
+
+
+def _table_1(root: Path, name: str, emulators: dict[str, dict[str, object]]
+             ) -> dict[str, float]:
+    """Table 1's metrics of one closed-loop run on ``emulators`` (see :func:`_bench_config`).
+    A run in which ticks overran (over 1 % of them) or a device missed an exchange measured
+    the host (a 2-core VM shared with other jobs: a rudder reply lost to a pause changes the
+    turn), not the devices' models: it is run again, at most :data:`DISTURBED_RUNS` times;
+    tests/test_bench_run.py holds the bench's own overrun claim."""
+    config = _bench_config(root / f"bench-{name}.yaml", emulators)
+    for attempt in range(DISTURBED_RUNS + 1):
+        out = root / f"closed-loop-{name}-{attempt}"
+        assert main(["run", str(config), "--duration", str(CLOSED_LOOP_S), "--no-live",
+                     "--no-figures", "--out", str(out), "--set", "metrics.window_start_s=0",
+                     "--set", f"metrics.window_end_s={CLOSED_LOOP_S}"]) == 0
+        metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+        assert metrics["status"] == "completed"
+        errors = sum(device["errors"] for device in metrics["devices"].values())
+        if metrics["overruns"] <= 0.01 * metrics["ticks"] and errors == 0:
+            break
+        print(f"{name}: {metrics['overruns']} overruns and {errors} device errors in "
+              f"{metrics['ticks']} ticks: the host disturbed the run")
+    assert metrics["mse_window_reason"] == "the configured window", metrics["mse_window_reason"]
+    assert all(metrics[key] is not None for key in TABLE_1), metrics
+    return {key: float(metrics[key]) for key in TABLE_1}
+
+
+def test_the_calibrated_twin_gives_the_real_devices_table_1_metrics_and_the_default_does_not(
+        bench: dict[str, Path]) -> None:
+    """One closed-loop run of the paper's bench on the "real" devices, one on the twins their
+    identified profiles make, one on the shipped emulators; margins: TWIN_WITHIN and
+    DEFAULT_FURTHER."""
+    root = bench["root"]
+    real = _table_1(root, "real", {"rudder": SERVO, "propeller": DRIVE})
+    twin = _table_1(root, "calibrated", {
+        "rudder": {"profile": str(bench["servo"] / "profile-rudder.yaml")},
+        "propeller": {"profile": str(bench["drive"] / "profile-propeller.yaml")}})
+    default = _table_1(root, "uncalibrated", {})
+    print(f"Table 1 over [0, {CLOSED_LOOP_S:g}] s: real, calibrated twin (off by), "
+          "uncalibrated emulator (off by)")
+    for key in TABLE_1:
+        print(f"  {key}: {real[key]:.4g}, {twin[key]:.4g} ({twin[key] / real[key] - 1:+.1%}), "
+              f"{default[key]:.4g} ({default[key] / real[key] - 1:+.1%})")
+    for key in TABLE_1:
+        twin_off = abs(twin[key] / real[key] - 1)
+        default_off = abs(default[key] / real[key] - 1)
+        assert twin_off <= TWIN_WITHIN, (key, real[key], twin[key])
+        assert default_off >= twin_off + DEFAULT_FURTHER, (key, real[key], twin[key],
+                                                           default[key])
 
 
 def _one_line_exit_2(capsys: pytest.CaptureFixture[str], argv: list[str], *words: str) -> str:
