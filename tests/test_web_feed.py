@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from bokeh.document import Document
 from web_browser import post
 
 from hil.bench.layout import WORDS, row_layout
@@ -22,6 +23,7 @@ from hil.errors import ConfigError
 from hil.realtime.shm import RowRing, WordBlock
 from hil.web.access import access, is_loopback
 from hil.web.feed import Feed
+from hil.web.page import SHOWN_RATE_HZ, Scope
 from hil.web.ring import RingPeek
 
 pytestmark = pytest.mark.transport
@@ -55,8 +57,9 @@ def test_the_peek_sees_the_rows_the_ring_holds_without_consuming_them() -> None:
             peek.close()
 
 
-def _run_dir(tmp_path: Path, ring: RowRing, words: WordBlock, width: int) -> Path:
-    started = {"kind": "started", "tick": 0, "t": 0.0, "rate_hz": 100.0, "duration_s": 10.0,
+def _run_dir(tmp_path: Path, ring: RowRing, words: WordBlock, width: int,
+             rate_hz: float = 100.0) -> Path:
+    started = {"kind": "started", "tick": 0, "t": 0.0, "rate_hz": rate_hz, "duration_s": 10.0,
                "shm": ["state", "feedback", words.name, ring.name],
                "ring": {"name": ring.name, "width": width, "capacity": ring.capacity}}
     (tmp_path / "events.jsonl").write_text(json.dumps(started) + "\n")
@@ -106,6 +109,50 @@ def test_the_feed_follows_the_rows_the_overruns_and_the_events_as_they_grow(
         assert new[0]["fault"] == "drop_replies"
         rows, cursor = feed.rows_since(45)
         assert rows[:, names.index("tick")].tolist() == [45, 46, 47, 48, 49] and cursor == 50
+        # a display's decimation: the same rows (absolute multiples) whatever the cursor
+        rows, cursor = feed.rows_since(0, every=10)
+        assert rows[:, names.index("tick")].tolist() == [0, 10, 20, 30, 40] and cursor == 50
+        rows, cursor = feed.rows_since(41, every=4)
+        assert rows[:, names.index("tick")].tolist() == [44, 48] and cursor == 50
+        rows, cursor = feed.rows_since(49, every=4)
+        assert rows.shape[0] == 0 and cursor == 50
+    finally:
+        feed.close()
+
+
+def test_a_500_hz_run_s_charts_get_every_fifth_tick_and_its_status_every_tick(
+        tmp_path: Path, bench_blocks: tuple[RowRing, WordBlock, int]) -> None:
+    """The page sends the browser at most SHOWN_RATE_HZ rows a second of run, the same ticks
+    at the first load and at each update; the worst lateness counts every tick."""
+    ring, words, width = bench_blocks
+    config = load_config(CONFIG, ["controller.rate_hz=500"])
+    names = row_layout(config).names
+    feed = Feed(_run_dir(tmp_path, ring, words, width, rate_hz=500.0), config)
+
+    def push(first: int, last: int) -> None:
+        for k in range(first, last):
+            row = array("d", [0.0] * width)
+            row[names.index("tick")], row[names.index("t")] = k, k / 500
+            row[names.index("lateness_us")] = 900.0 if k == 7 else 10.0
+            ring.push(row)
+        feed.poll()
+
+    try:
+        push(0, 200)
+        scope = Scope(Document(), feed, access(None, None, None))
+        assert scope.every == round(500 / SHOWN_RATE_HZ) == 5
+        shown = [round(t * 500) for t in scope.source.data["t"]]
+        assert shown == list(range(0, 200, 5))
+        assert 900.0 not in scope.source.data["lateness_us"]   # tick 7 is not drawn...
+        assert "max 900 us" in scope.status.text               # ...but it is the worst
+        push(200, 223)
+        scope.update()
+        shown = [round(t * 500) for t in scope.source.data["t"]]
+        assert shown == list(range(0, 225, 5))
+        push(223, 240)   # the cursor (223) between two shown ticks
+        scope.update()
+        shown = [round(t * 500) for t in scope.source.data["t"]]
+        assert shown == list(range(0, 240, 5))
     finally:
         feed.close()
 

@@ -240,13 +240,16 @@ class Feed:
 
     # -- reading ------------------------------------------------------------------------------
 
-    def rows_since(self, cursor: int) -> tuple[np.ndarray, int]:
-        """The rows after the first ``cursor`` seen (as many as kept), and the new cursor."""
+    def rows_since(self, cursor: int, every: int = 1) -> tuple[np.ndarray, int]:
+        """The rows after the first ``cursor`` seen (as many as kept), and the new cursor;
+        with ``every`` n > 1 only the rows whose absolute index is a multiple of n (the same
+        rows whatever the cursors: a display's decimation)."""
         capacity = self._buf.shape[0]
         first = max(0, cursor, self.count - capacity)
+        first += -first % every
         if first >= self.count:
             return np.empty((0, len(self.columns))), self.count
-        return self._buf[np.arange(first, self.count) % capacity].copy(), self.count
+        return self._buf[np.arange(first, self.count, every) % capacity].copy(), self.count
 
     def events_since(self, cursor: int) -> tuple[list[dict[str, Any]], int]:
         """The events after the first ``cursor`` seen (as many as kept), and the new cursor."""

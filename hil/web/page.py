@@ -5,8 +5,9 @@ they come, the time remaining, and a Stop button when the page holds the run's t
 
 Every session streams the feed's new rows into one ``ColumnDataSource`` of every column
 (``ColumnDataSource.stream``, its rollover the chosen span: the browser holds and draws no more
-than the charts show) ten times a second. Models the tests read carry a ``name``: ``ticks``,
-``chart0`` ..., ``chooser0`` ..., ``span``, ``path``, ``status``, ``devices``, ``events``, ``stop``.
+than the charts show) ten times a second, at most :data:`SHOWN_RATE_HZ` rows a second of run.
+Models the tests read carry a ``name``: ``ticks``, ``chart0`` ..., ``chooser0`` ..., ``span``,
+``path``, ``status``, ``devices``, ``events``, ``stop``.
 """
 
 from __future__ import annotations
@@ -38,6 +39,12 @@ TEXT_EVERY = 5
 
 SPANS_S = ("10", "30", "60", "120")
 """The time spans a chart can show [s]."""
+
+SHOWN_RATE_HZ = 100.0
+"""The most rows a second the charts are sent: a faster run's charts show every n-th tick
+(n = rate / this, rounded up; 5 at 500 Hz, 10 at 1 kHz). A browser on the bench's machine that
+drew every tick of a 500 Hz run took the CPU time the emulated devices needed (54 overruns in
+2175 ticks, benchmarks/bench_scope.py); the status line keeps the worst lateness of every tick."""
 
 EVENTS_SHOWN = 40
 """Events listed on the page (the newest first)."""
@@ -145,6 +152,8 @@ class Scope:
         (a column chosen later is loaded with its history)."""
         self.source = ColumnDataSource({}, name="ticks")
         self.rate = feed.state.rate_hz or 100.0
+        self.every = max(1, math.ceil(self.rate / SHOWN_RATE_HZ - 1e-9))
+        """The charts show every n-th tick (:data:`SHOWN_RATE_HZ`)."""
         self.rollover = 0
         self.cursor = 0
         self.events_cursor = 0
@@ -204,7 +213,7 @@ class Scope:
                             sizing_mode="stretch_width"))
         doc.title = f"hil scope: {feed.config.name}"
         self._text()
-        doc.add_periodic_callback(self._update, UPDATE_MS)
+        doc.add_periodic_callback(self.update, UPDATE_MS)
 
     def _show(self, fig: Any, chosen: Sequence[str]) -> None:
         """Draw ``chosen`` columns in ``fig``, one line each, labelled with their units."""
@@ -233,8 +242,10 @@ class Scope:
     def _load(self, span_s: float) -> None:
         """Keep ``span_s`` of rows in the browser (the rollover), starting with the feed's
         last ``span_s``: the browser draws no more than the chart shows."""
-        self.rollover = max(10, min(int(KEEP_S * self.rate), int(span_s * self.rate)))
-        rows, self.cursor = self.feed.rows_since(self.feed.count - self.rollover)
+        shown_hz = self.rate / self.every
+        self.rollover = max(10, min(int(KEEP_S * shown_hz), int(span_s * shown_hz)))
+        rows, self.cursor = self.feed.rows_since(
+            self.feed.count - self.rollover * self.every, self.every)
         self.source.data = self._columns(rows)
 
     def _columns(self, rows: Any) -> dict[str, Any]:
@@ -251,9 +262,11 @@ class Scope:
             self.stop.disabled = True
             self.stop.label = "stopping: actuators safe first"
 
-    def _update(self) -> None:
+    def update(self) -> None:
+        """Send the browser the rows and the vehicle's position since the last update (every
+        :data:`UPDATE_MS`), and the text panels every :data:`TEXT_EVERY` updates."""
         self.feed.refresh()
-        rows, self.cursor = self.feed.rows_since(self.cursor)
+        rows, self.cursor = self.feed.rows_since(self.cursor, self.every)
         if rows.shape[0]:
             self.source.stream(self._columns(rows), rollover=self.rollover)
             i_x, i_y = self.columns.index("x"), self.columns.index("y")
