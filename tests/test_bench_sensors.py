@@ -45,10 +45,28 @@ def _errors(ticks: dict[str, np.ndarray]) -> np.ndarray:
     return np.column_stack([ticks[f"{name}_meas"] - ticks[name] for name in VEHICLE])
 
 
-def _shared(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> float:
-    """The fraction of the error rows of ``b`` that are also error rows of ``a``."""
-    distance = np.max(np.abs(b[:, None, :] - a[None, :, :]), axis=2)
-    return float(np.mean(distance.min(axis=1) < tol))
+RATE_HZ = 100.0
+"""The control rate and, here, the plant's (``bench.plant_rate_hz=100``) [Hz]."""
+
+
+def _seeded_noise(seed: int, steps: int) -> np.ndarray:
+    """The sensor noise of plant steps 0 .. steps - 1 as docs/config.md's ``plant.sensors``
+    defines it, drawn here with numpy alone: one standard-normal row per plant step from
+    ``default_rng(seed)``, times the channels' standard deviations."""
+    return (np.random.default_rng(seed).standard_normal((steps, len(VEHICLE)))
+            * np.array([SIGMAS[name] for name in VEHICLE]))
+
+
+def _rows_of_the_seed(ticks: dict[str, np.ndarray], seed: int, tol: float = 1e-9) -> float:
+    """The fraction of the rows whose measurement error is the seeded noise of a plant step
+    near the row's own: the control tick at cycle c reads the step the plant published last
+    (c, or c - 1 when the plant had not yet published c; c - 2 after a late plant step)."""
+    errors = _errors(ticks)
+    cycles = np.rint(ticks["t"] * RATE_HZ).astype(int)
+    noise = _seeded_noise(seed, int(cycles.max()) + 2)
+    found = [np.any(np.max(np.abs(noise[max(0, c - 3):c + 2] - e), axis=1) < tol)
+             for e, c in zip(errors, cycles, strict=True)]
+    return float(np.mean(found))
 
 
 @pytest.fixture(scope="module")
@@ -107,12 +125,16 @@ def test_the_esos_stay_bounded_and_the_metrics_are_of_the_true_state(
 def test_the_same_seed_gives_the_same_measurement_errors_another_seed_others(
         noisy: tuple[Path, dict[str, np.ndarray]], tmp_path: Path) -> None:
     """A real-time run does not repeat its true states, but the sensor's error at each plant
-    step is the seed's: the same errors, step for step, whichever steps the ticks read."""
-    first = _errors(noisy[1])
-    again = _errors(_bench(tmp_path / "again", 1.0, *NOISE, "plant.sensors.seed=7"))
-    other = _errors(_bench(tmp_path / "other", 1.0, *NOISE, "plant.sensors.seed=8"))
-    assert _shared(first, again) >= 0.8
-    assert _shared(first, other) == 0.0
+    step is the seed's: every row's error is its seed's noise at the plant step it read, in
+    a second run of the seed as in the first; another seed's rows are none of them. (Compared
+    step by step, not run against run: two runs read different steps wherever the plant and
+    the controller, due at the same instants, raced.)"""
+    again = _bench(tmp_path / "again", 1.0, *NOISE, "plant.sensors.seed=7")
+    other = _bench(tmp_path / "other", 1.0, *NOISE, "plant.sensors.seed=8")
+    assert _rows_of_the_seed(noisy[1], 7) == 1.0
+    assert _rows_of_the_seed(again, 7) == 1.0
+    assert _rows_of_the_seed(other, 8) == 1.0
+    assert _rows_of_the_seed(other, 7) == 0.0
 
 
 @pytest.mark.timeout(120)

@@ -28,6 +28,7 @@ from hil.errors import (
     DeviceTimeoutError,
     HeartbeatLostError,
 )
+from hil.realtime.witness import PauseWitness
 
 pytestmark = [pytest.mark.transport, pytest.mark.timeout(60),
               pytest.mark.realtime]  # its device tests bound detection and exchange times
@@ -326,33 +327,45 @@ def test_two_units_share_one_line_at_30_hz_without_interleaved_frames() -> None:
             drive.enable()
             before = line.call("line_counters")["requests"]
             requests0 = {1: drive.stats.requests, 2: servo.stats.requests}
-            next_t, spans = time.monotonic(), []
+            next_t, spans, at = time.monotonic(), [], []
             ticks = 150                        # 5 s at 30 Hz
-            for tick in range(ticks):
-                next_t += 1.0 / 30.0
-                t0 = time.monotonic()
-                drive.exchange({"speed_rad_s": 50.0})
-                servo.exchange({"angle_rad": 0.2 * (tick % 2)})
-                spans.append(time.monotonic() - t0)
-                left = next_t - time.monotonic()
-                if left > 0:
-                    time.sleep(left)   # the tick's period, not synchronisation
+            with PauseWitness(fifo_priority=79) as witness:
+                for tick in range(ticks):
+                    next_t += 1.0 / 30.0
+                    t0 = time.monotonic()
+                    drive.exchange({"speed_rad_s": 50.0})
+                    servo.exchange({"angle_rad": 0.2 * (tick % 2)})
+                    spans.append(time.monotonic() - t0)
+                    at.append(t0)
+                    left = next_t - time.monotonic()
+                    if left > 0:
+                        time.sleep(left)   # the tick's period, not synchronisation
             counters = line.call("line_counters")
             assert counters["collisions"] == 0
             for unit, dev in ((1, drive), (2, servo)):
                 assert counters["requests"][unit] - before[unit] == 2 * ticks   # write + read
                 assert dev.stats.requests - requests0[unit] == ticks and dev.stats.errors == 0
+            # a tick the host paused (the witness, at SCHED_FIFO, saw it) measures the host, not the
+            # line: the upper bound is over the others (a suite run on this shared VM saw the
+            # median at 1.74x wire time)
+            unpaused = sorted(span for start, span in zip(at, spans, strict=True)
+                              if not any(p < start + span and p + length > start
+                                         for p, length in witness.pauses))
+            assert len(unpaused) >= ticks // 2, (len(unpaused), witness.pauses)
             spans.sort()
             # the emulated line pays the wire time, the silences and the turnarounds (the
             # silence before the tick's first request is the idle line between ticks); the
             # emulator's own processing hides inside the turnaround. The upper bound is a
             # ratio (the driver's own cost, a loaded 2-core machine: 1.16x seen in a suite
             # run); benchmarks/bench_modbus.py holds the tight figure (1.05x p50)
-            median = spans[ticks // 2]
-            print(f"shared line: median tick exchange {median * 1e3:.1f} ms, wire "
-                  f"{wire * 1e3:.1f} ms")
-            assert wire - gap <= median < 1.25 * wire, \
+            median, median_unpaused = spans[ticks // 2], unpaused[len(unpaused) // 2]
+            print(f"shared line: median tick exchange {median * 1e3:.1f} ms "
+                  f"({median_unpaused * 1e3:.1f} ms over the {len(unpaused)} ticks no host pause "
+                  f"overlapped), wire {wire * 1e3:.1f} ms")
+            assert wire - gap <= median, \
                 f"median tick exchange {median * 1e3:.1f} ms, wire {wire * 1e3:.1f} ms"
+            assert median_unpaused < 1.25 * wire, \
+                f"median unpaused exchange {median_unpaused * 1e3:.1f} ms, wire {wire * 1e3:.1f} ms"
     finally:
         line.close()
 
