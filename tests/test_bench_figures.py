@@ -10,7 +10,6 @@ import pytest
 
 from hil.data.bench_figures import (
     FIGURE_FILES,
-    RAD_S_TO_RPM,
     draw_bench_figures,
     figure_errors,
     figure_inputs,
@@ -23,6 +22,9 @@ from hil.data.rundir import read_ticks
 from hil.tick import actuators_in
 
 pytestmark = pytest.mark.unit
+
+RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
+"""rad/s -> rpm, written here (not the code's constant)."""
 
 SPEED_SETPOINT, SPEED_ACTUAL = "propeller_speed_sp_rad_s", "propeller_speed_rad_s"
 ANGLE_SETPOINT, ANGLE_ACTUAL = "rudder_angle_sp_rad", "rudder_angle_rad"

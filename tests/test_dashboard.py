@@ -12,7 +12,6 @@ from rich.console import Console
 from rich.text import Text
 
 from hil.bench.dashboard import (
-    RAD_S_TO_RPM,
     Dashboard,
     ProgressLines,
     live_enabled,
@@ -20,6 +19,9 @@ from hil.bench.dashboard import (
 )
 
 pytestmark = pytest.mark.unit
+
+RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
+"""rad/s -> rpm, written here (not the code's constant)."""
 
 SNAPSHOT: dict[str, Any] = {
     "t": 12.0, "duration_s": 30.0, "tick": 1200, "rate_hz": 100.0, "status": "running",

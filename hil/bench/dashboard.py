@@ -51,10 +51,8 @@ from rich.panel import Panel
 from rich.progress_bar import ProgressBar
 from rich.text import Text
 
+from hil.shown_units import RAD_TO_DEG, shown
 from hil.tick import actuators_in
-
-RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
-"""Shaft speed [rad/s] -> [rpm]."""
 
 DEFAULT_MIN_INTERVAL_S = 0.2
 """Fastest redraw the dashboard does, whatever the caller's rate [s] (5 Hz: a frame costs
@@ -92,8 +90,6 @@ def _clock(seconds: float | None) -> str:
     minutes, secs = divmod(rest, 60)
     return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"
 
-
-DEG = math.degrees(1.0)
 
 
 def _wrapped_deg(value: float | None) -> float | None:
@@ -179,12 +175,12 @@ def _state_block(out: Text, s: Mapping[str, Any], width: int) -> None:
             ("surge u / u_d [m/s]", f"{_fmt(u, '.3f')} / {_fmt(u_d, '.2f')}", ""),
             ("sway v [m/s]", _fmt(n(s, "v"), ".3f"), ""),
             ("yaw rate r / r_d [deg/s]",
-             f"{_fmt(n(s, 'r'), '.2f', DEG)} / {_fmt(n(s, 'r_d'), '.2f', DEG)}", ""),
+             f"{_fmt(n(s, 'r'), '.2f', RAD_TO_DEG)} / {_fmt(n(s, 'r_d'), '.2f', RAD_TO_DEG)}", ""),
         ]),
         ("following errors", [
             ("along-track x_e [m]", _fmt(n(s, "x_e"), ".3f"), ""),
             ("cross-track y_e [m]", _fmt(n(s, "y_e"), ".3f"), ""),
-            ("heading psi_e [deg]", _fmt(n(s, "psi_e"), ".2f", DEG), ""),
+            ("heading psi_e [deg]", _fmt(n(s, "psi_e"), ".2f", RAD_TO_DEG), ""),
             ("surge u - u_d [m/s]",
              _fmt(None if u is None or u_d is None else u - u_d, ".3f"), ""),
         ]),
@@ -233,14 +229,14 @@ def _table(out: Text, key: Column, columns: list[Column], width: int) -> None:
     for n, group in enumerate(groups):
         if n:
             out.append("\n")
-        shown = [key, *group]
-        _line(out, [(c[0], size(c), c[1], "bold") for c in shown], " " * sep)
+        drawn = [key, *group]
+        _line(out, [(c[0], size(c), c[1], "bold") for c in drawn], " " * sep)
         for row in range(len(key[2])):
-            _line(out, [(c[2][row][0], size(c), c[1], c[2][row][1]) for c in shown], " " * sep)
+            _line(out, [(c[2][row][0], size(c), c[1], c[2][row][1]) for c in drawn], " " * sep)
 
 
-_SHOWN = {"rad/s": ("rpm", ".0f", RAD_S_TO_RPM), "rad": ("deg", ".2f", DEG)}
-"""How an actuator's unit is shown: (unit shown, format, scale or converter)."""
+_FORMATS = {"rpm": ".0f", "deg": ".2f"}
+"""The format of an actuator's value in the unit it is shown in (:func:`shown`); else .3g."""
 
 _AXES = (("surge tau_u", "tau_u", "tau_u_cmd", "N"), ("yaw tau_r", "tau_r", "tau_r_cmd", "N m"),
          ("sway tau_v", "tau_v", "", "N"))
@@ -251,13 +247,14 @@ def _actuators_block(out: Text, s: Mapping[str, Any], width: int) -> None:
     the generalised forces (produced, demanded; sway only when the snapshot has it)."""
     n = _number
     found = actuators_in(s)
-    shown = [_SHOWN.get(a.unit, (a.unit, ".3g", 1.0)) for a in found]
+    formats = [(unit, _FORMATS.get(unit, ".3g"), factor)
+               for factor, unit in (shown(a.unit) for a in found)]
     axes = [axis for axis in _AXES if axis[1] != "tau_v" or axis[1] in s]
     rows = max(len(found), len(axes))
     blank = ("", "")
 
     def per_actuator(cell: Any) -> list[tuple[str, str]]:
-        cells = [cell(a, *fmt) for a, fmt in zip(found, shown, strict=True)]
+        cells = [cell(a, *fmt) for a, fmt in zip(found, formats, strict=True)]
         return cells + [blank] * (rows - len(cells))
 
     def per_axis(cell: Any) -> list[tuple[str, str]]:

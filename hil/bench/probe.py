@@ -15,7 +15,6 @@ device has been tried.
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any
@@ -27,14 +26,15 @@ from rich.text import Text
 
 from drivers.registry import device_options, driver_class, open_device
 from hil.errors import ConfigError, DeviceError
+from hil.shown_units import shown
 
 if TYPE_CHECKING:
     from hil.config.loader import DeviceSpec
 
 #: name suffix -> (unit shown, factor to a second unit, second unit); SI in, SI shown first
 _UNITS: tuple[tuple[str, str, float, str], ...] = (
-    ("_rad_s", "rad/s", 60.0 / (2.0 * math.pi), "rpm"),
-    ("_rad", "rad", 180.0 / math.pi, "deg"),
+    ("_rad_s", "rad/s", *shown("rad/s")),
+    ("_rad", "rad", *shown("rad")),
     ("_nm", "N m", 0.0, ""),
     ("_n", "N", 0.0, ""),
     ("_v", "V", 0.0, ""),

@@ -28,11 +28,11 @@ from matplotlib.figure import Figure
 
 from hil.config.actuators import DEVICE_LIMITS, PAPER_PROPELLER, PAPER_RUDDER
 from hil.data.rundir import CONFIG_FILE, read_config, read_ticks, ticks_path
+from hil.shown_units import RAD_TO_DEG, shown
 from hil.tick import actuators_in
 
 FIGURE_FILES = ("fig13_bench_path.png", "fig14_bench_errors.png", "fig15_bench_inputs.png")
 
-RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 DPI = 120
 
 Ticks = Mapping[str, np.ndarray]
@@ -53,12 +53,6 @@ def with_actuator_names(ticks: Ticks) -> Ticks:
         return ticks
     return {LEGACY_COLUMNS.get(name, name) if LEGACY_COLUMNS.get(name) not in ticks else name:
             values for name, values in ticks.items()}
-
-
-def display(unit: str) -> tuple[float, str]:
-    """(scale, unit shown) of an actuator's column in a figure: rad/s as rpm, rad as deg."""
-    return ((RAD_S_TO_RPM, "rpm") if unit == "rad/s" else
-            (180.0 / math.pi, "deg") if unit == "rad" else (1.0, unit))
 
 
 def has_device_columns(columns: Sequence[str] | Mapping[str, object]) -> bool:
@@ -162,7 +156,7 @@ def figure_errors(ticks: Ticks) -> Figure:
     """Figure 14: path-following errors (left) and velocity following (right)."""
     fig = Figure(figsize=(11, 7.5), layout="constrained")
     axes = fig.subplots(3, 2, sharex=True)
-    deg = 180.0 / math.pi
+    deg = RAD_TO_DEG
     _plot(axes[0, 0], ticks, "x_e", "x_e")
     _finish(axes[0, 0], "x_e [m]")
     _plot(axes[1, 0], ticks, "y_e", "y_e")
@@ -198,12 +192,12 @@ def figure_inputs(ticks: Ticks, limits: Mapping[str, float] | None = None) -> Fi
     axes = fig.subplots(2, width, sharex=True, squeeze=False)
     for k, pair in enumerate(pairs):
         ax = axes[0, k]
-        scale, shown = display(pair.unit)
+        scale, unit_shown = shown(pair.unit)
         _plot(ax, ticks, pair.setpoint, "setpoint", scale, linestyle="--", color="r")
         _plot(ax, ticks, pair.feedback, "actual (device)", scale, color="b")
         _limit_lines(ax, [lim.get(f"{pair.actuator}.min"), lim.get(f"{pair.actuator}.max")],
                      scale)
-        _finish(ax, f"{pair.label} [{shown}]")
+        _finish(ax, f"{pair.label} [{unit_shown}]")
     for k, (column, ylabel, demanded) in enumerate(forces):
         ax = axes[1, k]
         if demanded:
