@@ -188,9 +188,12 @@ def least_effort(actuators: list[Actuator], q: list[float], x: float, n: float, 
         if free:
             cf = np.array([[cols[i][0] for i in free], [cols[i][2] for i in free]])
             qinv = np.diag([1.0 / q[i] for i in free])
-            lam = np.linalg.pinv(cf @ qinv @ cf.T) @ r
-            for k, i in enumerate(free):
-                e[i] = float((qinv @ cf.T @ lam)[k])
+            # free columns that nearly vanish (a rudder at u ~ 0) overflow pinv into
+            # non-finite efforts, which the bounds below reject: that choice is no answer
+            with np.errstate(over="ignore", invalid="ignore"):
+                lam = np.linalg.pinv(cf @ qinv @ cf.T) @ r
+                for k, i in enumerate(free):
+                    e[i] = float((qinv @ cf.T @ lam)[k])
         if not all(lo[i] - 1e-9 * (hi[i] - lo[i]) <= e[i] <= hi[i] + 1e-9 * (hi[i] - lo[i])
                    for i in range(len(e))):
             continue
