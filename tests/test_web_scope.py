@@ -3,7 +3,7 @@ SM150 (a subprocess, as a user runs it) and ``hil scope RUN_DIR`` attached to th
 read by a headless Chromium through Selenium on loopback.
 
 One bench run serves every assertion: :func:`scene` drives the page through the run in order
-(live values, a column chosen, the injected fault, the page without the token, forged stop
+(live values, the injected fault, a column chosen, the page without the token, forged stop
 requests, the read-only scope, the Stop button) and records what it saw; each test asserts one
 observation."""
 
@@ -21,9 +21,9 @@ from bench_fakes import started_event
 from web_browser import (
     BUTTONS,
     CHART,
-    CHOOSE,
     LATEST_T,
     MODEL_TEXT,
+    choose,
     chromium,
     need_chromium,
     open_page,
@@ -135,16 +135,17 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
             step("page open")
             seen.latest, seen.reads_apart_s = _read_twice(driver)
             step("read twice")
-            driver.execute_script(CHOOSE, "chooser0", CHOSEN)
-            seen.chart = poll(lambda: (lambda c: c if c and f"line:{CHOSEN}" in c["lines"]
-                                       else None)(driver.execute_script(CHART, "chart0")), 5.0)
-            step("column chosen")
             assert time.monotonic() < t0 + FAULT_T, f"the page was ready too late: {seen.steps}"
             text = poll(lambda: "fault_injected" in driver.execute_script(MODEL_TEXT, "events"),
                         FAULT_T + 5.0)
             step("fault seen")
             if text:
                 seen.fault_seen_after_s = time.monotonic() - (started["t0_monotonic"] + FAULT_T)
+            # chosen with clicks (3-6 s of Selenium calls at load): after the fault is seen
+            assert choose(driver, "chooser0", CHOSEN), "the chooser or its item is not there"
+            seen.chart = poll(lambda: (lambda c: c if c and f"line:{CHOSEN}" in c["lines"]
+                                       else None)(driver.execute_script(CHART, "chart0")), 5.0)
+            step("column chosen")
             seen.fault_event = next((e for e in read_events(seen.run_dir / "events.jsonl")
                                      if e["kind"] == "fault_injected"), None)
             driver.save_screenshot(str(seen.screenshot))

@@ -98,12 +98,40 @@ return model ? model.text : '';
 """
 """The text of a Div as the browser's document holds it (what it renders)."""
 
-CHOOSE = DOC + """
-const chooser = doc.get_model_by_name(arguments[0]);
-chooser.value = chooser.value.concat([arguments[1]]);
-return chooser.value;
+VIEW = DOC + """
+const model = doc && doc.get_model_by_name(arguments[0]);
+const view = model && Bokeh.index.find_one(model);
+const root = view && view.shadow_el;
 """
-"""Add a column to a chooser (the value a click in its list sets)."""
+
+CHOOSER_INPUT = VIEW + "return root ? root.querySelector('input.choices__input--cloned') : null;"
+"""A chooser's (MultiChoice's) search box, in its view's shadow root (a Selenium element)."""
+
+CHOOSER_ITEM = VIEW + """
+if (!root) return null;
+const items = root.querySelectorAll('.choices__list--dropdown .choices__item--choice');
+return Array.from(items).find(i => i.dataset.value === arguments[1]) || null;
+"""
+"""The item of a chooser's open list whose value is the argument (a Selenium element)."""
+
+
+def choose(driver: Any, chooser: str, value: str, timeout_s: float = 10.0) -> bool:
+    """Add ``value`` to the chooser named ``chooser`` as a person does: click its search box
+    (the list opens), click the value's item in the list, press Escape (the list closes).
+    False if the box or the item is not there within ``timeout_s``."""
+    box = poll(lambda: driver.execute_script(CHOOSER_INPUT, chooser), timeout_s)
+    if not box:
+        return False
+    box.click()
+    item = poll(lambda: driver.execute_script(CHOOSER_ITEM, chooser, value), timeout_s)
+    if not item:
+        return False
+    from selenium.webdriver.common.keys import Keys
+
+    item.click()
+    box.send_keys(Keys.ESCAPE)   # the list closes, as a person leaves it
+    return True
+
 
 DEEP = """
 function walk(root, out) {
