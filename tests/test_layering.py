@@ -106,7 +106,7 @@ PACKAGE_ROOTS = {"hil": ROOT, "plant": ROOT, "controller": ROOT, "drivers": ROOT
 """Every first-party top-level package and the directory it sits in (the example plug-in too)."""
 
 HIL_LAYERS = (
-    ("errors", "tick"),
+    ("errors", "tick", "shown_units"),
     ("config", "controllers", "vehicles"),
     ("data",),
     ("realtime",),
@@ -115,7 +115,8 @@ HIL_LAYERS = (
     ("web",),
     ("cli", "api", "__init__", "__main__"),
 )
-"""hil's own stack, from the bottom: the exception tree and the tick's named fields; a config
+"""hil's own stack, from the bottom: the exception tree, the tick's named fields and how their
+units are shown to a person; a config
 and what its names mean (controllers, vehicles); run directories; clocks and shared memory; the
 simulation and the real-time bench; campaigns over runs and the identification of a device
 from its runs; the command line and the Python API
