@@ -48,3 +48,49 @@ def test_a_bench_test_is_selected_as_real_time_and_a_unit_test_is_not(tmp_path: 
     assert "test_b" in realtime.stdout and "test_u" not in realtime.stdout
     rest = _collect(tmp_path, body, "--collect-only", "-m", "not realtime")
     assert "test_u" in rest.stdout and "test_b" not in rest.stdout
+
+
+TEST_PY = Path(__file__).resolve().parents[1] / "tools" / "test.py"
+
+
+def _suite(tmp_path: Path, body: str) -> subprocess.CompletedProcess[str]:
+    """Run ``tools/test.py`` (one worker) over a one-file suite in ``tmp_path``."""
+    (tmp_path / "test_sample.py").write_text(body)
+    (tmp_path / "pytest.ini").write_text("[pytest]\nmarkers =\n    realtime: r\n")
+    return subprocess.run([sys.executable, str(TEST_PY), "--workers", "1", "--",
+                           "-p", "no:randomly"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=50)
+
+
+def test_a_real_time_test_that_fails_once_is_run_again_alone_and_its_pass_counts(
+        tmp_path: Path) -> None:
+    body = ("import pathlib\nimport pytest\n\n"
+            "@pytest.mark.realtime\ndef test_once():\n"
+            "    flag = pathlib.Path(__file__).with_name('ran')\n"
+            "    first = not flag.exists()\n    flag.write_text('x')\n"
+            "    assert not first, 'the host paused'\n\n"
+            "@pytest.mark.realtime\ndef test_steady():\n    pass\n\n"
+            "def test_plain():\n    pass\n")
+    result = _suite(tmp_path, body)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert ("== 1 real-time test(s) failed; each run once more, alone: "
+            "test_sample.py::test_once") in result.stdout
+    assert "== the failed real-time tests once more: exit 0" in result.stdout
+
+
+def test_a_real_time_test_that_fails_twice_fails_the_suite(tmp_path: Path) -> None:
+    body = ("import pytest\n\n@pytest.mark.realtime\ndef test_broken():\n"
+            "    assert False, 'the code'\n")
+    result = _suite(tmp_path, body)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert "== the failed real-time tests once more: exit 1" in result.stdout
+
+
+def test_more_failed_real_time_tests_than_the_host_explains_are_not_run_again(
+        tmp_path: Path) -> None:
+    body = ("import pytest\n\n@pytest.mark.realtime\n@pytest.mark.parametrize('k', range(6))\n"
+            "def test_broken(k):\n    assert False, 'the code'\n")
+    result = _suite(tmp_path, body)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert "== 6 real-time tests failed, more than 5: not run again" in result.stdout
+    assert "once more" not in result.stdout
