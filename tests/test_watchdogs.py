@@ -194,14 +194,16 @@ def hil_run(out: Path, *extra: str) -> tuple[int, str]:
 
 @pytest.mark.timeout(120)
 def test_an_overrun_storm_stops_the_run(tmp_path: Path) -> None:
-    """Three stalled ticks within the 1 s window against bench.overrun_storm = 3: the run
-    stops (exit 4) at the third, with the storm as its reason, and both actuators safe."""
+    """Stalled ticks within the 1 s window against bench.overrun_storm = 3: the run stops
+    (exit 4) at the third that counts, with the storm as its reason, and both actuators safe.
+    Four stalls, not three: on emulated devices an overrun that a host pause overlaps is the
+    host's and does not count (docs/bench.md), and a CI run on this shared VM saw one of three
+    excused so (the run then completed, exit 0)."""
     out = tmp_path / "storm"
     code, err = hil_run(out, "--duration", "5", "--set", "bench.overrun_storm=3",
                         *DEVICE_TOLERANT,
-                        "--fault", "controller:stall@tick=100:factor=4",
-                        "--fault", "controller:stall@tick=130:factor=4",
-                        "--fault", "controller:stall@tick=160:factor=4")
+                        *(arg for tick in (100, 130, 160, 190)
+                          for arg in ("--fault", f"controller:stall@tick={tick}:factor=4")))
     assert code == 4, err
     assert err.startswith("faulted: overrun storm: 3 overruns within 1 s at 100 Hz"), err
     metrics = json.loads((out / "metrics.json").read_text())
