@@ -175,6 +175,22 @@ def _bench_config(path: Path, emulators: dict[str, dict[str, object]]) -> Path:
 DISTURBED_RUNS = 2
 """Runs of one device set that may be discarded because the host disturbed them (see
 :func:`_table_1`)."""
+REPEATS = 2
+"""Runs of the real devices and of the twins, their metrics averaged: one run's mse_r differs
+up to 10 % from the next on the same devices (the real servo's dead band and dead time against
+the exchanges' timing: 0.105, 0.110, 0.126 rad^2/s^2 in three runs), so single runs compare
+within 10 % only by luck (two CI runs failed at 10.1 % and 12.0 %); the mean of two halves
+that spread's variance."""
+
+
+def _mean_table_1(root: Path, name: str, emulators: dict[str, dict[str, object]],
+                  runs: int) -> dict[str, float]:
+    """Table 1's metrics averaged over ``runs`` closed-loop runs (:func:`_table_1`), each
+    printed."""
+    each = [_table_1(root, f"{name}-{k}", emulators) for k in range(runs)]
+    for k, metrics in enumerate(each):
+        print(f"  {name} run {k}: " + ", ".join(f"{key} {metrics[key]:.4g}" for key in TABLE_1))
+    return {key: sum(m[key] for m in each) / runs for key in TABLE_1}
 
 
 def _table_1(root: Path, name: str, emulators: dict[str, dict[str, object]]
@@ -204,17 +220,17 @@ def _table_1(root: Path, name: str, emulators: dict[str, dict[str, object]]
 
 def test_the_calibrated_twin_gives_the_real_devices_table_1_metrics_and_the_default_does_not(
         bench: dict[str, Path]) -> None:
-    """One closed-loop run of the paper's bench on the "real" devices, one on the twins their
-    identified profiles make, one on the shipped emulators; margins: TWIN_WITHIN and
-    DEFAULT_FURTHER."""
+    """Closed-loop runs of the paper's bench on the "real" devices and on the twins their
+    identified profiles make (REPEATS each, averaged), one on the shipped emulators (60-70 %
+    off: one run tells); margins: TWIN_WITHIN and DEFAULT_FURTHER."""
     root = bench["root"]
-    real = _table_1(root, "real", {"rudder": SERVO, "propeller": DRIVE})
-    twin = _table_1(root, "calibrated", {
+    real = _mean_table_1(root, "real", {"rudder": SERVO, "propeller": DRIVE}, REPEATS)
+    twin = _mean_table_1(root, "calibrated", {
         "rudder": {"profile": str(bench["servo"] / "profile-rudder.yaml")},
-        "propeller": {"profile": str(bench["drive"] / "profile-propeller.yaml")}})
-    default = _table_1(root, "uncalibrated", {})
+        "propeller": {"profile": str(bench["drive"] / "profile-propeller.yaml")}}, REPEATS)
+    default = _mean_table_1(root, "uncalibrated", {}, 1)
     print(f"Table 1 over [0, {CLOSED_LOOP_S:g}] s: real, calibrated twin (off by), "
-          "uncalibrated emulator (off by)")
+          f"uncalibrated emulator (off by); the first two the means of {REPEATS} runs")
     for key in TABLE_1:
         print(f"  {key}: {real[key]:.4g}, {twin[key]:.4g} ({twin[key] / real[key] - 1:+.1%}), "
               f"{default[key]:.4g} ({default[key] / real[key] - 1:+.1%})")
