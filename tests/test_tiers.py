@@ -73,7 +73,7 @@ def test_a_real_time_test_that_fails_once_is_run_again_alone_and_its_pass_counts
             "def test_plain():\n    pass\n")
     result = _suite(tmp_path, body)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert ("== 1 real-time test(s) failed; each run once more, alone: "
+    assert ("== 1 real-time test(s) failed; run once more, one after another: "
             "test_sample.py::test_once") in result.stdout
     assert "== the failed real-time tests once more: exit 0" in result.stdout
 
@@ -86,11 +86,28 @@ def test_a_real_time_test_that_fails_twice_fails_the_suite(tmp_path: Path) -> No
     assert "== the failed real-time tests once more: exit 1" in result.stdout
 
 
-def test_more_failed_real_time_tests_than_the_host_explains_are_not_run_again(
+def test_failures_in_more_files_than_the_host_explains_are_not_run_again(
         tmp_path: Path) -> None:
-    body = ("import pytest\n\n@pytest.mark.realtime\n@pytest.mark.parametrize('k', range(6))\n"
-            "def test_broken(k):\n    assert False, 'the code'\n")
-    result = _suite(tmp_path, body)
+    broken = ("import pytest\n\n@pytest.mark.realtime\ndef test_broken():\n"
+              "    assert False, 'the code'\n")
+    for k in range(4):
+        (tmp_path / f"test_more_{k}.py").write_text(broken)
+    result = _suite(tmp_path, broken)
     assert result.returncode == 1, result.stdout + result.stderr
-    assert "== 6 real-time tests failed, more than 5: not run again" in result.stdout
+    assert "== 5 real-time tests failed in 5 files, more than 3: not run again" in result.stdout
     assert "once more" not in result.stdout
+
+
+def test_a_module_whose_shared_run_failed_all_its_tests_is_run_once_more(
+        tmp_path: Path) -> None:
+    body = ("import pathlib\nimport pytest\n\n"
+            "@pytest.fixture(scope='module')\ndef shared():\n"
+            "    flag = pathlib.Path(__file__).with_name('ran')\n"
+            "    first = not flag.exists()\n    flag.write_text('x')\n"
+            "    assert not first, 'the host paused the shared run'\n\n"
+            "@pytest.mark.realtime\n@pytest.mark.parametrize('k', range(7))\n"
+            "def test_each(shared, k):\n    pass\n")
+    result = _suite(tmp_path, body)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "== 7 real-time test(s) failed; run once more, one after another" in result.stdout
+    assert "== the failed real-time tests once more: exit 0" in result.stdout

@@ -7,12 +7,13 @@ process, one after another, and takes about twice as long):
    the transport tier) on parallel workers (pytest-xdist, ``--workers``, default 3: these
    tests mostly wait on child processes and ptys, so 3 workers fill 2 cores);
 2. the real-time ones (the bench tier and the transport tests that assert on timing) alone,
-   one after another, so that no other test takes their CPU; then, when at most
-   :data:`RERUN_AT_MOST` of them failed, those once more, each alone: the pass's result is the
-   rerun's, and both lists are printed. A 2-vCPU VM whose host steals 10-20 % of the CPU in
-   some seconds fails one to four different real-time tests a suite run (a 20-40 ms pause
-   there is a late reply or a burst of overruns), each of which passes alone; a test that fails
-   twice, or more failures than that, is the code's.
+   one after another, so that no other test takes their CPU; then, when the failures lie in
+   at most :data:`RERUN_FILES_AT_MOST` test files, the failed tests once more: the pass's
+   result is the rerun's, and both lists are printed. A 2-vCPU VM whose host steals
+   10-20 % of the CPU in some seconds fails one to four different real-time tests a suite run
+   (a 20-40 ms pause there is a late reply or a burst of overruns; a pause during a module's
+   shared run fails all its tests at once), each of which passes alone; a test that fails
+   twice, or failures in more files than that, are the code's.
 
 Markers and tiers: ``tests/conftest.py`` and ``pyproject.toml``. Arguments after ``--`` go to
 both passes (``python tools/test.py -- -x -k modbus``). The exit code is the first failing
@@ -37,8 +38,9 @@ NO_TESTS_COLLECTED = 5
 TESTS_FAILED = 1
 """pytest's exit code when a test failed (and nothing worse happened)."""
 
-RERUN_AT_MOST = 5
-"""The most failed real-time tests that are run once more; more is not the host."""
+RERUN_FILES_AT_MOST = 3
+"""The most test files with failed real-time tests whose failures are run once more; failures
+in more files are not the host's moment."""
 
 
 def passes(workers: int, extra: list[str]) -> list[tuple[str, list[str]]]:
@@ -80,11 +82,12 @@ def real_time_pass(name: str, command: list[str]) -> int:
         failed = failed_tests(report) if result == TESTS_FAILED else []
     if not failed:
         return result
-    if len(failed) > RERUN_AT_MOST:
-        print(f"== {len(failed)} real-time tests failed, more than {RERUN_AT_MOST}: "
-              "not run again", flush=True)
+    files = sorted({test.split("::")[0] for test in failed})
+    if len(files) > RERUN_FILES_AT_MOST:
+        print(f"== {len(failed)} real-time tests failed in {len(files)} files, more than "
+              f"{RERUN_FILES_AT_MOST}: not run again", flush=True)
         return result
-    print(f"== {len(failed)} real-time test(s) failed; each run once more, alone: "
+    print(f"== {len(failed)} real-time test(s) failed; run once more, one after another: "
           + ", ".join(failed), flush=True)
     return run("the failed real-time tests once more",
                [sys.executable, "-m", "pytest", "-p", "no:xdist", "-p", "no:randomly", *failed])
