@@ -179,11 +179,11 @@ DISTURBED_RUNS = 2
 """Runs of one device set that may be discarded because the host disturbed them (see
 :func:`_table_1`)."""
 REPEATS = 2
-"""Runs of the real devices and of the twins, their metrics averaged: one run's mse_r differs
-up to 10 % from the next on the same devices (the real servo's dead band and dead time against
-the exchanges' timing: 0.105, 0.110, 0.126 rad^2/s^2 in three runs), so single runs compare
-within 10 % only by luck (two CI runs failed at 10.1 % and 12.0 %); the mean of two halves
-that spread's variance."""
+"""Runs of the real devices and of the twins, their metrics averaged: one run's metrics differ
+from the next on the same devices (mse_r up to 30 %: the real servo's dead band and dead time
+against the exchanges' timing, see TWIN_WITHIN), so single runs compared within 10 % by luck
+only (two CI runs failed at 10.1 % and 12.0 %); the mean of two halves the spread's
+variance."""
 
 
 def _mean_table_1(root: Path, name: str, emulators: dict[str, dict[str, object]],

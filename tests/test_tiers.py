@@ -62,13 +62,24 @@ def _suite(tmp_path: Path, body: str) -> subprocess.CompletedProcess[str]:
                           timeout=50)
 
 
+BROKEN = ("import pytest\n\n@pytest.mark.realtime\ndef test_broken():\n"
+          "    assert False, 'the code'\n")
+"""A suite of one real-time test that always fails."""
+
+
+def _fails_the_first_time(why: str) -> str:
+    """The body of a function (four spaces in) that fails with ``why`` the first time its
+    file's suite runs it and passes after (a flag file beside the test file)."""
+    return ("    flag = pathlib.Path(__file__).with_name('ran')\n"
+            "    first = not flag.exists()\n    flag.write_text('x')\n"
+            f"    assert not first, {why!r}\n")
+
+
 def test_a_real_time_test_that_fails_once_is_run_again_alone_and_its_pass_counts(
         tmp_path: Path) -> None:
     body = ("import pathlib\nimport pytest\n\n"
             "@pytest.mark.realtime\ndef test_once():\n"
-            "    flag = pathlib.Path(__file__).with_name('ran')\n"
-            "    first = not flag.exists()\n    flag.write_text('x')\n"
-            "    assert not first, 'the host paused'\n\n"
+            + _fails_the_first_time("the host paused") + "\n"
             "@pytest.mark.realtime\ndef test_steady():\n    pass\n\n"
             "def test_plain():\n    pass\n")
     result = _suite(tmp_path, body)
@@ -79,20 +90,16 @@ def test_a_real_time_test_that_fails_once_is_run_again_alone_and_its_pass_counts
 
 
 def test_a_real_time_test_that_fails_twice_fails_the_suite(tmp_path: Path) -> None:
-    body = ("import pytest\n\n@pytest.mark.realtime\ndef test_broken():\n"
-            "    assert False, 'the code'\n")
-    result = _suite(tmp_path, body)
+    result = _suite(tmp_path, BROKEN)
     assert result.returncode == 1, result.stdout + result.stderr
     assert "== the failed real-time tests once more: exit 1" in result.stdout
 
 
 def test_failures_in_more_files_than_the_host_explains_are_not_run_again(
         tmp_path: Path) -> None:
-    broken = ("import pytest\n\n@pytest.mark.realtime\ndef test_broken():\n"
-              "    assert False, 'the code'\n")
     for k in range(4):
-        (tmp_path / f"test_more_{k}.py").write_text(broken)
-    result = _suite(tmp_path, broken)
+        (tmp_path / f"test_more_{k}.py").write_text(BROKEN)
+    result = _suite(tmp_path, BROKEN)
     assert result.returncode == 1, result.stdout + result.stderr
     assert "== 5 real-time tests failed in 5 files, more than 3: not run again" in result.stdout
     assert "once more" not in result.stdout
@@ -102,9 +109,7 @@ def test_a_module_whose_shared_run_failed_all_its_tests_is_run_once_more(
         tmp_path: Path) -> None:
     body = ("import pathlib\nimport pytest\n\n"
             "@pytest.fixture(scope='module')\ndef shared():\n"
-            "    flag = pathlib.Path(__file__).with_name('ran')\n"
-            "    first = not flag.exists()\n    flag.write_text('x')\n"
-            "    assert not first, 'the host paused the shared run'\n\n"
+            + _fails_the_first_time("the host paused the shared run") + "\n"
             "@pytest.mark.realtime\n@pytest.mark.parametrize('k', range(7))\n"
             "def test_each(shared, k):\n    pass\n")
     result = _suite(tmp_path, body)
