@@ -3,7 +3,7 @@ servo emulator on a pty, the soft-PLC on loopback, each in its own process): the
 devices are the project's emulators started with dynamics other than their defaults, which
 the identification is not told (it reads the run's ticks only). One excitation of each device
 is shared by the module's tests (about 18 s of CI in all), and the profiles identified from it
-are checked in the closed loop: three short runs of the paper's bench (about 30 s more)."""
+are checked in the closed loop: five quiet 4 s runs of the paper's bench (about 45 s more)."""
 
 from __future__ import annotations
 
@@ -149,11 +149,11 @@ After it (about 4 s) the "real" servo's 15 ms dead time and 50 ms position loop 
 shipped yaw gains limit-cycle (the rudder from stop to stop, r ~1 rad/s), which the default
 emulator never does; the limit cycle's MSEs differ up to 3x from run to run on the same
 device, so no window after 4 s can compare two devices within 10 %."""
-TWIN_WITHIN = {"mse_p": 0.10, "mse_a": 0.10, "mse_u": 0.10, "mse_r": 0.20}
+TWIN_WITHIN = 0.10
 """How far the calibrated twin's Table 1 metrics may be from the real devices' [fraction]: the
-issue's 10 %, but 20 % for mse_r, whose runs on one and the same device spread that far (the
-real servo's dead band and dead time against the exchanges' timing: 0.100-0.131 rad^2/s^2 over
-nine quiet runs here; means of two runs still 13.2 % apart in a clean-clone CI run)."""
+issue's 10 %. On a quiet host one run's metrics differ from the next on the same devices by
+under 2 % (mse_r 0.1045-0.1059 rad^2/s^2 over six runs, load 0.2-0.6); the twin's means were
+0.4 % from the real devices'. A disturbed run moves mse_r by up to 60 % (see QUIET)."""
 DEFAULT_FURTHER = 0.05
 """How much further off the uncalibrated emulator must be than the twin, per metric
 [fraction of the real device's value]."""
@@ -175,15 +175,19 @@ def _bench_config(path: Path, emulators: dict[str, dict[str, object]]) -> Path:
     return path
 
 
-DISTURBED_RUNS = 2
-"""Runs of one device set that may be discarded because the host disturbed them (see
-:func:`_table_1`)."""
+QUIET = {"overruns": 0, "device_errors": 0, "host_pause_total_s": 0.040}
+"""The most a closed-loop run may see of the host and still measure the devices' models: ticks
+overrun, missed exchanges, and witnessed pauses of the whole host in all [s]. This 2-core VM is
+shared: a rudder reply lost to a pause, or a pause between a command and the emulated servo's
+wall-clock dead time, changes the turn (runs with 1-30 overruns and device errors gave mse_r
+0.113-0.217 rad^2/s^2 against 0.105 on a quiet host; two overruns and 49 ms of pauses, -7 %);
+five pauses of 16 ms in all moved it 1 %.
+tests/test_bench_run.py holds the bench's own overrun claim."""
+ATTEMPTS = 4
+"""Runs of one device set tried until one is quiet (:data:`QUIET`)."""
 REPEATS = 2
-"""Runs of the real devices and of the twins, their metrics averaged: one run's metrics differ
-from the next on the same devices (mse_r up to 30 %: the real servo's dead band and dead time
-against the exchanges' timing, see TWIN_WITHIN), so single runs compared within 10 % by luck
-only (two CI runs failed at 10.1 % and 12.0 %); the mean of two halves the spread's
-variance."""
+"""Quiet runs of the real devices and of the twins, their metrics averaged: what timing
+differences remain below :data:`QUIET` halve their variance."""
 
 
 def _mean_table_1(root: Path, name: str, emulators: dict[str, dict[str, object]],
@@ -196,36 +200,48 @@ def _mean_table_1(root: Path, name: str, emulators: dict[str, dict[str, object]]
     return {key: sum(m[key] for m in each) / runs for key in TABLE_1}
 
 
+def _disturbance(metrics: dict[str, object]) -> str | None:
+    """What of the host a run's metrics.json shows beyond :data:`QUIET`, or None."""
+    devices = metrics["devices"]
+    pauses = metrics["host_pauses"]
+    assert isinstance(devices, dict) and isinstance(pauses, dict)
+    seen = {"overruns": metrics["overruns"],
+            "device_errors": sum(device["errors"] for device in devices.values()),
+            "host_pause_total_s": pauses["total_s"]}
+    beyond = [f"{key} {value}" for key, value in seen.items()
+              if float(value) > QUIET[key]]   # type: ignore[arg-type]
+    return ", ".join(beyond) or None
+
+
 def _table_1(root: Path, name: str, emulators: dict[str, dict[str, object]]
              ) -> dict[str, float]:
-    """Table 1's metrics of one closed-loop run on ``emulators`` (see :func:`_bench_config`).
-    A run in which ticks overran (over 1 % of them) or a device missed an exchange measured
-    the host (a 2-core VM shared with other jobs: a rudder reply lost to a pause changes the
-    turn), not the devices' models: it is run again, at most :data:`DISTURBED_RUNS` times;
-    tests/test_bench_run.py holds the bench's own overrun claim."""
+    """Table 1's metrics of one quiet closed-loop run (:data:`QUIET`) on ``emulators`` (see
+    :func:`_bench_config`), of at most :data:`ATTEMPTS`; fails naming the host's disturbances
+    when none was quiet."""
     config = _bench_config(root / f"bench-{name}.yaml", emulators)
-    for attempt in range(DISTURBED_RUNS + 1):
+    seen = []
+    for attempt in range(ATTEMPTS):
         out = root / f"closed-loop-{name}-{attempt}"
         assert main(["run", str(config), "--duration", str(CLOSED_LOOP_S), "--no-live",
                      "--no-figures", "--out", str(out), "--set", "metrics.window_start_s=0",
                      "--set", f"metrics.window_end_s={CLOSED_LOOP_S}"]) == 0
         metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
         assert metrics["status"] == "completed"
-        errors = sum(device["errors"] for device in metrics["devices"].values())
-        if metrics["overruns"] <= 0.01 * metrics["ticks"] and errors == 0:
-            break
-        print(f"{name}: {metrics['overruns']} overruns and {errors} device errors in "
-              f"{metrics['ticks']} ticks: the host disturbed the run")
-    assert metrics["mse_window_reason"] == "the configured window", metrics["mse_window_reason"]
-    assert all(metrics[key] is not None for key in TABLE_1), metrics
-    return {key: float(metrics[key]) for key in TABLE_1}
+        assert metrics["mse_window_reason"] == "the configured window", metrics
+        assert all(metrics[key] is not None for key in TABLE_1), metrics
+        disturbance = _disturbance(metrics)
+        if disturbance is None:
+            return {key: float(metrics[key]) for key in TABLE_1}
+        print(f"{name}: the host disturbed run {attempt} ({disturbance})")
+        seen.append(disturbance)
+    pytest.fail(f"{name}: no quiet run in {ATTEMPTS}: the host disturbed each ({'; '.join(seen)})")
 
 
 def test_the_calibrated_twin_gives_the_real_devices_table_1_metrics_and_the_default_does_not(
         bench: dict[str, Path]) -> None:
     """Closed-loop runs of the paper's bench on the "real" devices and on the twins their
-    identified profiles make (REPEATS each, averaged), one on the shipped emulators (60-70 %
-    off: one run tells); margins: TWIN_WITHIN and DEFAULT_FURTHER."""
+    identified profiles make (REPEATS quiet runs each, averaged), one on the shipped emulators
+    (60-85 % off: one run tells); margins: TWIN_WITHIN and DEFAULT_FURTHER."""
     root = bench["root"]
     real = _mean_table_1(root, "real", {"rudder": SERVO, "propeller": DRIVE}, REPEATS)
     twin = _mean_table_1(root, "calibrated", {
@@ -240,7 +256,7 @@ def test_the_calibrated_twin_gives_the_real_devices_table_1_metrics_and_the_defa
     for key in TABLE_1:
         twin_off = abs(twin[key] / real[key] - 1)
         default_off = abs(default[key] / real[key] - 1)
-        assert twin_off <= TWIN_WITHIN[key], (key, real[key], twin[key])
+        assert twin_off <= TWIN_WITHIN, (key, real[key], twin[key])
         assert default_off >= twin_off + DEFAULT_FURTHER, (key, real[key], twin[key],
                                                            default[key])
 
