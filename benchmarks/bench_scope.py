@@ -9,7 +9,13 @@ on the streamed rows' source that notes, at the first animation frame after each
 the browser paints it), the wall-clock time and the newest tick time it holds; each tick that
 paint showed first is set against its deadline on the same clock (``t0`` + t, the run's
 monotonic clock mapped to the wall clock in this process), so the figure includes the tick's own
-exchange and its wait for the page's next update (up to 100 ms). ``--poll`` measures as before
+exchange and its wait for the page's next update (up to 100 ms). The same against the moment
+the update reached the page's data source (``tick_to_page_data_ms``, p50 / p95) splits the
+figure: the feed's wait, the server and the websocket before it, the browser's redraw after.
+``renderer_busy_percent``: how much of the run the page's renderer main thread was busy (all
+its tasks, and of them script, layout and style recalculation; DevTools' Performance metrics):
+an update waits for the previous one's redraw when this nears 100 %.
+``--poll`` measures as before
 instead (the newest tick time read from the page every ~50 ms, which adds the WebDriver call's
 own round trip, 10-300 ms at load, to each figure).
 
@@ -46,14 +52,27 @@ src.streaming.connect(() => {
   const data = src.data;
   const t = data instanceof Map ? data.get('t') : data['t'];
   const latest = Number(t[t.length - 1]);
+  const received = performance.timeOrigin + performance.now();
   requestAnimationFrame(() => window.hilPainted.push(
-      [latest, performance.timeOrigin + performance.now()]));
+      [latest, performance.timeOrigin + performance.now(), received]));
 });
 return true;
 """
-"""Note [newest tick time s, wall clock ms] at the frame painted after each streamed update."""
+"""Note [newest tick time s, wall clock ms at the frame painted after each streamed update,
+wall clock ms when the update reached the page's data source]."""
 
 PAINTED = "return window.hilPainted || [];"
+
+BUSY = ("TaskDuration", "ScriptDuration", "LayoutDuration", "RecalcStyleDuration")
+"""Chromium's renderer main-thread times (the DevTools protocol's Performance.getMetrics, in s
+since the page opened): all its tasks, and of them JavaScript, layout and style."""
+
+
+def _renderer_times(driver: Any) -> dict[str, float]:
+    """The page's renderer main-thread times now (:data:`BUSY`) and its clock [s]."""
+    metrics = driver.execute_cdp_cmd("Performance.getMetrics", {})["metrics"]
+    return {m["name"]: float(m["value"]) for m in metrics
+            if m["name"] in (*BUSY, "Timestamp")}
 
 
 def _started(run_dir: Path) -> dict[str, Any] | None:
@@ -68,14 +87,15 @@ def _started(run_dir: Path) -> dict[str, Any] | None:
 
 
 def _every_tick_lags(painted: list[list[float]], wall_t0: float, rate: float,
-                     duration: float) -> list[float]:
-    """Each tick's latency [s]: the paint that first showed it less its deadline; the ticks
-    newer than one paint's newest and up to the next paint's are shown by the next."""
+                     duration: float, at: int = 1) -> list[float]:
+    """Each tick's latency [s]: the paint (``at`` 1; 2: the update's arrival in the page) that
+    first showed it less its deadline; the ticks newer than one paint's newest and up to the
+    next paint's are shown by the next."""
     lags: list[float] = []
-    for (before, _), (latest, at_ms) in zip(painted, painted[1:], strict=False):
-        ticks = np.arange(round(before * rate) + 1, round(latest * rate) + 1) / rate
+    for before, after in zip(painted, painted[1:], strict=False):
+        ticks = np.arange(round(before[0] * rate) + 1, round(after[0] * rate) + 1) / rate
         ticks = ticks[(ticks > 2.0) & (ticks < duration - 0.5)]
-        lags.extend(at_ms / 1e3 - wall_t0 - ticks)
+        lags.extend(after[at] / 1e3 - wall_t0 - ticks)
     return lags
 
 
@@ -91,6 +111,9 @@ def one_run(tmp: Path, rate: float, duration: float, web: bool, poll: bool = Fal
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, cwd=ROOT)
     lags: list[float] = []
+    arrivals: list[float] = []
+    busy_from: dict[str, float] = {}
+    busy_to: dict[str, float] = {}
     try:
         if web:
             assert process.stdout is not None
@@ -102,6 +125,8 @@ def one_run(tmp: Path, rate: float, duration: float, web: bool, poll: bool = Fal
             with chromium(tmp / "profile") as driver:
                 open_page(driver, url)
                 listening = not poll and bool(driver.execute_script(LISTEN))
+                driver.execute_cdp_cmd("Performance.enable", {})
+                busy_from = _renderer_times(driver)
                 while (started := _started(run_dir)) is None and process.poll() is None:
                     time.sleep(0.05)
                 t0 = float(started["t0_monotonic"]) if started else 0.0
@@ -111,6 +136,8 @@ def one_run(tmp: Path, rate: float, duration: float, web: bool, poll: bool = Fal
                         painted = driver.execute_script(PAINTED)
                         if time.monotonic() - t0 > duration - 0.5:
                             lags = _every_tick_lags(painted, wall_t0, rate, duration)
+                            arrivals = _every_tick_lags(painted, wall_t0, rate, duration, 2)
+                            busy_to = _renderer_times(driver)
                             break
                     else:
                         latest = driver.execute_script(LATEST_T)
@@ -134,6 +161,13 @@ def one_run(tmp: Path, rate: float, duration: float, web: bool, poll: bool = Fal
         ms = np.array(lags) * 1000.0
         out["tick_to_browser_ms"] = [round(float(np.percentile(ms, q)), 1) for q in (50, 95)]
         out["tick_to_browser_max_ms"] = round(float(ms.max()), 1)
+    if arrivals:
+        ms = np.array(arrivals) * 1000.0
+        out["tick_to_page_data_ms"] = [round(float(np.percentile(ms, q)), 1) for q in (50, 95)]
+    if busy_to:
+        span = busy_to["Timestamp"] - busy_from["Timestamp"]
+        out["renderer_busy_percent"] = {key.removesuffix("Duration").lower(): round(
+            100.0 * (busy_to[key] - busy_from[key]) / span, 1) for key in BUSY}
     return out
 
 
