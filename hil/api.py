@@ -7,6 +7,7 @@
     run.save("runs/mine")
     again = hil.open_run("runs/mine")           # a simulation's or a bench run's directory
     runs = hil.compare(config, controllers=["proposed", "los_pid"])
+    runs = hil.compare(config, workers=0)       # one process per core, as hil compare
 
 Nothing here prints or exits: mistakes are the project's exceptions (:mod:`hil.errors`),
 a ConfigError for a config, a controller or a directory that is not what was expected.
@@ -14,9 +15,11 @@ a ConfigError for a config, a controller or a directory that is not what was exp
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import dataclasses
 import json
+import multiprocessing
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,7 +29,7 @@ import yaml
 
 from controller.spec import SHIPPED
 from hil.config.loader import Config, load_config, to_yaml
-from hil.controllers import controller_class, diagnostic_docs, diagnostics_of, with_controller
+from hil.controllers import controller_names, diagnostic_docs, diagnostics_of, with_controller
 from hil.data.record import RunRecorder, json_ready  # json_ready: what metrics.json holds
 from hil.data.rundir import (
     EVENTS_FILE,
@@ -40,6 +43,7 @@ from hil.data.rundir import (
 )
 from hil.errors import ConfigError
 from hil.sim.loop import simulate as run_scenario
+from hil.sim.run import cores
 from hil.tick import MEASURED_ROW, UNITS
 
 
@@ -136,17 +140,31 @@ def simulate(config: Config | str | Path) -> Run:
     return Run(metrics, ticks, _plain(to_yaml(config)), events)
 
 
-def compare(config: Config | str | Path, controllers: Sequence[str] = ()) -> dict[str, Run]:
+def compare(config: Config | str | Path, controllers: Sequence[str] = (),
+            workers: int = 1) -> dict[str, Run]:
     """Each of ``controllers`` (registered names or import paths; default: the shipped three)
-    on ``config``'s scenario, by the controller's name."""
+    on ``config``'s scenario, by the controller's name, on ``workers`` processes: 1 (the
+    default) one after the other in this process, 0 one per core (at most one per
+    controller), as ``hil compare`` runs them. The processes are spawned, so a script that
+    asks for more than one runs its own code under ``if __name__ == "__main__":``."""
     config = _config(config)
-    runs: dict[str, Run] = {}
-    for given in controllers or SHIPPED:
-        spec = with_controller(config.scenario.controller, given)
-        scenario = dataclasses.replace(config.scenario, controller=spec)
-        runs[controller_class(given).name] = simulate(dataclasses.replace(config,
-                                                                         scenario=scenario))
-    return runs
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise ValueError(f"workers must be a whole number of processes, 0 for one per core, "
+                         f"not {workers!r}")
+    configs = {name: dataclasses.replace(config, scenario=dataclasses.replace(
+        config.scenario, controller=with_controller(config.scenario.controller, given)))
+        for given, name in controller_names(controllers or SHIPPED).items()}
+    workers = min(len(configs), workers or cores())
+    if workers <= 1:
+        return {name: simulate(run_config) for name, run_config in configs.items()}
+    pool = concurrent.futures.ProcessPoolExecutor(
+        workers, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = {name: pool.submit(simulate, run_config)
+                   for name, run_config in configs.items()}
+        return {name: future.result() for name, future in futures.items()}
+    finally:   # an exception or Ctrl-C starts no run that has not started
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def open_run(run_dir: str | Path) -> Run:

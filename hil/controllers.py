@@ -283,3 +283,15 @@ def with_controller(spec: ControllerSpec, name: str) -> ControllerSpec:
         return dataclasses.replace(spec, name=name)
     return dataclasses.replace(spec, name=name,
                                sections={**spec.sections, cls.name: cls.Options()})
+
+
+def controller_names(controllers: Sequence[str]) -> dict[str, str]:
+    """Each of ``controllers`` (registered names or import paths) by the name its class
+    gives, which names its run directory; a ConfigError when one does not resolve or two
+    share a name (``a,a:A``). No file is touched: ``hil compare`` calls it before it makes
+    its directory."""
+    labels = {name: controller_class(name).name for name in controllers}
+    if len(set(labels.values())) < len(labels):
+        raise ConfigError("--controllers", "controllers of different names (each names its "
+                          "run directory)", ",".join(controllers))
+    return labels

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import os
+
 from controller.contract import ControllerSetup
 from controller.guidance import GuidanceOutput
 from controller.proposed import ProposedController
@@ -77,6 +79,22 @@ class RaisesInInit(ProposedController):
 
     def __init__(self, options: ProposedGains, setup: ControllerSetup) -> None:
         raise ValueError("no gain table for this vehicle")
+
+
+PARENT_PID = "HIL_TEST_PARENT_PID"
+"""The environment variable naming the process in which :class:`ElsewhereOnly` is refused."""
+
+
+class ElsewhereOnly(ProposedController):
+    """The proposed controller, refusing to be built in the process whose pid the environment's
+    :data:`PARENT_PID` holds: a run of it completes only in another process."""
+
+    name = "elsewhere_only"
+
+    def __init__(self, options: ProposedGains, setup: ControllerSetup) -> None:
+        if os.environ.get(PARENT_PID) == str(os.getpid()):
+            raise ValueError("built in the process that asked for the run")
+        super().__init__(options, setup)
 
 
 class UndeclaredOutput(ProposedController):

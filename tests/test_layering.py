@@ -325,7 +325,7 @@ FUNCTION_IMPORTS: dict[str, tuple[str, frozenset[str]]] = {
                                             "hil.data.report", "hil.sim.run"})),
     "hil/cli/scope.py": (_COMMAND + "; Bokeh (the web extra) only when a page is served",
                          frozenset({"hil.web.feed", "hil.web.server"})),
-    "hil/cli/compare.py": (_COMMAND, frozenset({"hil.sim.compare"})),
+    "hil/cli/compare.py": (_COMMAND, frozenset({"hil.controllers", "hil.sim.compare"})),
     "hil/cli/check.py": (_COMMAND, frozenset({"hil.bench.actuation", "controller.allocators"})),
     "hil/cli/report.py": (_COMMAND, frozenset({"hil.bench.rebuild", "hil.data.report",
                                                "hil.sim.compare", "hil.campaign.sweep",

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.metadata as metadata
 import json
+import os
 import subprocess
 import sys
 from collections.abc import Callable
@@ -21,6 +22,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import yaml
+from plugin_fakes import PARENT_PID
 
 import hil
 from controller.spec import SHIPPED
@@ -29,7 +31,7 @@ from hil.cli import main
 from hil.data.record import read_events, read_json
 from hil.data.report import DIAGNOSTICS_FIGURE, diagnostics_figure, load_run
 from hil.data.rundir import read_ticks, ticks_path
-from hil.errors import ConfigError
+from hil.errors import ConfigError, ControllerError
 
 pytestmark = pytest.mark.transport
 
@@ -426,6 +428,39 @@ def test_the_api_compare_and_its_errors(tmp_path: Path) -> None:
         hil.open_run(tmp_path)
     with pytest.raises(ConfigError, match="devices"):
         hil.simulate(hil.load(BENCH))
+
+
+def test_the_api_compare_on_two_processes_is_the_serial_comparison(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """hil.compare(workers=2) runs each law in a spawned process of its own and gives the
+    runs that one process gives one after the other, bit for bit, in the order asked."""
+    config = hil.load(PAPER, overrides=["duration_s=0.5"])
+    monkeypatch.setenv(PARENT_PID, str(os.getpid()))
+    elsewhere = ["proposed", "plugin_fakes:ElsewhereOnly"]
+    with pytest.raises(ControllerError, match="built in the process that asked for the run"):
+        hil.compare(config, controllers=elsewhere)
+    away = hil.compare(config, controllers=elsewhere, workers=2)["elsewhere_only"]
+    assert (away.status, away.ticks.rows) == ("completed", 500), away.metrics.get("reason")
+    laws = ["sliding_mode", "proposed", "backstepping"]
+    serial = hil.compare(config, controllers=laws)
+    parallel = hil.compare(config, controllers=laws, workers=2)
+    assert list(parallel) == list(serial) == laws
+    for name in laws:
+        assert parallel[name].metrics.keys() == serial[name].metrics.keys()
+        for key, value in serial[name].metrics.items():
+            if key != "elapsed_s":   # the wall time of the run
+                assert parallel[name].metrics[key] == value, (name, key)
+        assert list(parallel[name].ticks) == list(serial[name].ticks)
+        for column in serial[name].ticks:
+            np.testing.assert_array_equal(parallel[name].ticks[column],
+                                          serial[name].ticks[column])
+        assert parallel[name].config == serial[name].config
+    assert serial["proposed"].metrics["mse_p"] != serial["sliding_mode"].metrics["mse_p"]
+    for wrong in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="workers must be a whole number"):
+            hil.compare(config, controllers=laws, workers=wrong)   # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="controllers of different names"):
+        hil.compare(config, controllers=["los_pid", "los_pid:LosPid"], workers=2)
 
 
 def test_import_hil_stays_light() -> None:

@@ -16,7 +16,8 @@ from hil.data.rundir import RunStatus
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """``hil compare``: controllers side by side on one scenario, Table 1 beside the paper's."""
-    from hil.sim.compare import controller_names, inputs_table, run_comparison, table1
+    from hil.controllers import controller_names
+    from hil.sim.compare import inputs_table, run_comparison, table1
 
     config = load(args, cli_overrides(args))
     validate(config)

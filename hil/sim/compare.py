@@ -25,11 +25,10 @@ from rich.table import Table
 
 from controller.spec import SHIPPED
 from hil.config.loader import Config
-from hil.controllers import controller_class, with_controller
+from hil.controllers import controller_names, with_controller
 from hil.data.record import METRICS_FILE, read_json, write_json
 from hil.data.report import draw_figures, load_run
 from hil.data.rundir import RunStatus, run_status
-from hil.errors import ConfigError
 from hil.sim.run import cores, report_progress_to, run_in_worker, run_to_dir, with_scenario
 
 COMPARISON_FILE = "comparison.json"
@@ -150,18 +149,6 @@ def _relay(reports: Any, progress: Mapping[str, Callable[[float], None] | None])
         callback = progress.get(run_dir)
         if callback is not None:
             callback(fraction)
-
-
-def controller_names(controllers: Sequence[str]) -> dict[str, str]:
-    """Each of ``controllers`` (registered names or import paths) by the name its class
-    gives, which names its run directory; a ConfigError when one does not resolve or two
-    share a name (``a,a:A``). No file is touched: ``hil compare`` calls it before it makes
-    its directory."""
-    labels = {name: controller_class(name).name for name in controllers}
-    if len(set(labels.values())) < len(labels):
-        raise ConfigError("--controllers", "controllers of different names (each names its "
-                          "run directory)", ",".join(controllers))
-    return labels
 
 
 def redraw_comparison(out_dir: str | Path, comparison: Mapping[str, Any] | None = None
