@@ -237,6 +237,7 @@ def _table_1(root: Path, name: str, emulators: dict[str, dict[str, object]]
     pytest.fail(f"{name}: no quiet run in {ATTEMPTS}: the host disturbed each ({'; '.join(seen)})")
 
 
+@pytest.mark.timeout(360)   # five quiet runs of at most ATTEMPTS each (~7 s a run), the fixture
 def test_the_calibrated_twin_gives_the_real_devices_table_1_metrics_and_the_default_does_not(
         bench: dict[str, Path]) -> None:
     """Closed-loop runs of the paper's bench on the "real" devices and on the twins their
