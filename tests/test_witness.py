@@ -67,3 +67,15 @@ def test_the_witness_keeps_off_the_cpu_it_is_told_to_avoid() -> None:
         while os.sched_getaffinity(witness.pid) != cpus and time.monotonic() < deadline:
             time.sleep(0.01)
         assert os.sched_getaffinity(witness.pid) == cpus
+
+
+@pytest.mark.timeout(30)
+def test_a_witness_that_dies_starting_is_named_so_not_as_a_timeout() -> None:
+    """A child that ends before it watches (here: the shared block it is told to publish
+    into does not exist) is reported at once with its exit code, not after the start
+    timeout as a slow start."""
+    started = time.monotonic()
+    with pytest.raises(RuntimeError, match=r"^the pause witness ended while starting "
+                                           r"\(exit code 1\)$"):
+        PauseWitness(publish="hil-test-no-such-block").start()
+    assert time.monotonic() - started < 15.0

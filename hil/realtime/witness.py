@@ -48,6 +48,9 @@ MAX_PAUSES = 100_000
 START_TIMEOUT_S = 30.0
 """How long :meth:`PauseWitness.start` waits for the child to be watching [s]."""
 
+ENDED_WAIT_S = 1.0
+"""How long :meth:`PauseWitness.start` waits for a child that did not start to end [s]."""
+
 RECENT = 16
 """How many of the latest pauses the published record holds."""
 PAUSE_RECORD = Layout(
@@ -192,7 +195,12 @@ class PauseWitness:
         except (EOFError, OSError):   # the child died starting
             watching = False
         if not watching:
+            process = self._process
+            process.join(ENDED_WAIT_S)
             self.stop()
+            if process.exitcode is not None:   # its own traceback is on its stderr
+                raise RuntimeError(f"the pause witness ended while starting (exit code "
+                                   f"{process.exitcode})")
             raise RuntimeError(f"the pause witness did not start within {START_TIMEOUT_S:g} s")
         return self
 
