@@ -15,11 +15,9 @@ a ConfigError for a config, a controller or a directory that is not what was exp
 
 from __future__ import annotations
 
-import concurrent.futures
 import contextlib
 import dataclasses
 import json
-import multiprocessing
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -43,6 +41,7 @@ from hil.data.rundir import (
 )
 from hil.errors import ConfigError
 from hil.sim.loop import simulate as run_scenario
+from hil.sim.pool import run_in_pool
 from hil.sim.run import cores
 from hil.tick import MEASURED_ROW, UNITS
 
@@ -157,14 +156,8 @@ def compare(config: Config | str | Path, controllers: Sequence[str] = (),
     workers = min(len(configs), workers or cores())
     if workers <= 1:
         return {name: simulate(run_config) for name, run_config in configs.items()}
-    pool = concurrent.futures.ProcessPoolExecutor(
-        workers, mp_context=multiprocessing.get_context("spawn"))
-    try:
-        futures = {name: pool.submit(simulate, run_config)
-                   for name, run_config in configs.items()}
-        return {name: future.result() for name, future in futures.items()}
-    finally:   # an exception or Ctrl-C starts no run that has not started
-        pool.shutdown(wait=True, cancel_futures=True)
+    return run_in_pool({name: (simulate, (run_config,)) for name, run_config in configs.items()},
+                       workers)
 
 
 def open_run(run_dir: str | Path) -> Run:

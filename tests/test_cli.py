@@ -344,11 +344,12 @@ def test_the_readme_usage_table_names_every_option_of_hil_run() -> None:
 
 @pytest.mark.skipif(cores() < 2, reason="hil compare runs in parallel on two cores or more")
 @pytest.mark.timeout(120)
+@pytest.mark.parametrize("to", ["group", "parent"])
 def test_ctrl_c_of_a_parallel_compare_stops_every_run_and_starts_no_other(
-        tmp_path: Path) -> None:
-    """Ctrl-C (SIGINT to the process group) while two runs go on two workers: both end
-    ``interrupted`` with their metrics, the third never starts, hil exits 130 and no process
-    of its session is left."""
+        tmp_path: Path, to: str) -> None:
+    """Ctrl-C (SIGINT to the process group, as a terminal sends it, or to hil's own process
+    alone) while two runs go on two workers: both end ``interrupted`` with their metrics, the
+    third never starts, hil exits 130 with one line and no process of its session is left."""
     out = tmp_path / "cmp"
     proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "compare", str(PAPER), "--out",
                              str(out), "--no-figures"], stdout=subprocess.DEVNULL,
@@ -358,13 +359,17 @@ def test_ctrl_c_of_a_parallel_compare_stops_every_run_and_starts_no_other(
         while len(list(out.glob("*/ticks.parquet"))) < 2:   # two runs under way
             assert time.monotonic() < deadline and proc.poll() is None, "no two runs"
             time.sleep(0.05)  # polling the directory with a deadline
-        os.killpg(proc.pid, signal.SIGINT)
+        if to == "group":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            os.kill(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.communicate()
     assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "hil: interrupted" and "Traceback" not in err, err
     ran = sorted(p.name for p in out.iterdir() if p.is_dir())
     assert ran == ["backstepping", "proposed"], ran
     for name in ran:

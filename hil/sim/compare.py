@@ -11,7 +11,6 @@ each run's own figures into its directory).
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import math
 import multiprocessing
@@ -29,6 +28,7 @@ from hil.controllers import controller_names, with_controller
 from hil.data.record import METRICS_FILE, read_json, write_json
 from hil.data.report import draw_figures, load_run
 from hil.data.rundir import RunStatus, run_status
+from hil.sim.pool import run_in_pool
 from hil.sim.run import cores, report_progress_to, run_in_worker, run_to_dir, with_scenario
 
 COMPARISON_FILE = "comparison.json"
@@ -111,32 +111,16 @@ def _run_here(config: Config, run_dir: Path, progress_for: ProgressFactory | Non
 
 def _run_parallel(configs: Mapping[str, Config], out_dir: Path,
                   progress_for: ProgressFactory | None, workers: int) -> dict[str, Outcome]:
-    """Each run of ``configs`` in a pool of ``workers`` processes (spawned: no thread of
-    this process is copied, and none outlives the runs), their progress relayed to
-    ``progress_for``'s callbacks from this process."""
-    context = multiprocessing.get_context("spawn")
+    """Each run of ``configs`` on a pool of ``workers`` spawned processes (no thread of this
+    process is copied, and none outlives the runs; Ctrl-C: :mod:`hil.sim.pool`), their
+    progress relayed to ``progress_for``'s callbacks from this process."""
     progress = {str(out_dir / name): progress_for(name) if progress_for else None
                 for name in configs}
-    reports = context.Queue()
-    todo = list(configs.items())
-    futures: dict[concurrent.futures.Future[Outcome], str] = {}
-    with concurrent.futures.ProcessPoolExecutor(
-            workers, mp_context=context, initializer=report_progress_to,
-            initargs=(reports,)) as pool:
-        pending: set[concurrent.futures.Future[Outcome]] = set()
-        while todo or pending:   # a run is handed out only when a worker is free: a
-            while todo and len(pending) < workers:   # Ctrl-C leaves none queued to start
-                name, run_config = todo.pop(0)
-                future = pool.submit(run_in_worker, run_config, str(out_dir / name),
-                                     INPUT_PAIRS_FLAT)
-                futures[future] = name
-                pending.add(future)
-            _, pending = concurrent.futures.wait(pending, timeout=0.05,
-                                                 return_when=concurrent.futures.FIRST_COMPLETED)
-            _relay(reports, progress)
-        outcomes = {name: future.result() for future, name in futures.items()}
-    _relay(reports, progress)   # the workers have exited: every report is in the queue
-    return outcomes
+    reports = multiprocessing.get_context("spawn").Queue()
+    calls = {name: (run_in_worker, (run_config, str(out_dir / name), INPUT_PAIRS_FLAT))
+             for name, run_config in configs.items()}
+    return run_in_pool(calls, workers, initializer=report_progress_to, initargs=(reports,),
+                       every=lambda: _relay(reports, progress))
 
 
 def _relay(reports: Any, progress: Mapping[str, Callable[[float], None] | None]) -> None:

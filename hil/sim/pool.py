@@ -1,0 +1,135 @@
+"""Runs on a pool of spawned worker processes (``hil compare``, ``hil.compare``), each handed
+out only when a worker is free, and stopped in order on Ctrl-C.
+
+Ctrl-C is the parent's to act on: while :func:`run_in_pool` waits, SIGINT sets a flag instead of
+raising where it lands (a KeyboardInterrupt raised inside concurrent.futures' own locking, in
+``wait`` or ``submit``, can leave a future's lock held, and the pool's shutdown then waits for
+ever: a CI run here saw ``hil compare`` hang after a Ctrl-C once in nine). The workers ignore
+SIGINT (Ctrl-C in a terminal reaches the whole process group); on the flag the parent hands
+out no more runs and sends each worker :data:`STOP_SIGNAL` once (a worker still starting, as
+soon as it has told its pid), which interrupts the run it is doing (a KeyboardInterrupt there:
+the run closes its files and says ``interrupted``) and keeps it from starting another; once
+every run handed out has ended, :func:`run_in_pool` raises KeyboardInterrupt. A SIGINT sent to
+the parent alone stops the runs the same way.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Mapping
+from types import FrameType
+from typing import Any
+
+STOP_SIGNAL = signal.SIGUSR1
+"""What the parent sends a worker to interrupt its run."""
+
+WAIT_S = 0.05
+"""How often the parent looks at the stop flag and calls its ``every`` callback [s]."""
+
+_in_a_run = False
+"""In a worker: whether a run is going (what :data:`STOP_SIGNAL` interrupts)."""
+
+_stopping = False
+"""In a worker: whether :data:`STOP_SIGNAL` came (no run starts after it)."""
+
+
+def _start_worker(pids: Any, initializer: Callable[..., None] | None,
+                  initargs: tuple[Any, ...]) -> None:
+    """A worker's initializer: SIGINT ignored, :data:`STOP_SIGNAL` handled, its pid told to
+    the parent, then the caller's own initializer."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(STOP_SIGNAL, _interrupt_the_run)
+    pids.put(os.getpid())
+    if initializer is not None:
+        initializer(*initargs)
+
+
+def _interrupt_the_run(signum: int, frame: FrameType | None) -> None:
+    global _stopping
+    _stopping = True
+    if _in_a_run:
+        raise KeyboardInterrupt
+
+
+def _call(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
+    """One run in a worker, interrupted by :data:`STOP_SIGNAL` while it goes, refused after."""
+    global _in_a_run
+    _in_a_run = True
+    try:
+        if _stopping:
+            raise KeyboardInterrupt
+        return fn(*args)
+    finally:
+        _in_a_run = False
+
+
+def run_in_pool(calls: Mapping[str, tuple[Callable[..., Any], tuple[Any, ...]]], workers: int,
+                initializer: Callable[..., None] | None = None,
+                initargs: tuple[Any, ...] = (),
+                every: Callable[[], None] | None = None) -> dict[str, Any]:
+    """``fn(*args)`` of each of ``calls`` (by name) on ``workers`` spawned processes, each
+    handed out when a worker is free, their results by name in the order given; a call's
+    exception is raised here. ``initializer(*initargs)`` runs in each worker as it starts,
+    ``every()`` here about every :data:`WAIT_S` while the runs go and once after. On Ctrl-C:
+    the module's docstring."""
+    context = multiprocessing.get_context("spawn")
+    pids = context.SimpleQueue()
+    stop: list[bool] = []   # appended to by the SIGINT handler (no lock taken in a handler)
+    previous = _catch_sigint(stop)
+    todo = list(calls.items())
+    futures: dict[concurrent.futures.Future[Any], str] = {}
+    stopped = False
+    signalled: set[int] = set()
+    try:
+        with concurrent.futures.ProcessPoolExecutor(
+                workers, mp_context=context, initializer=_start_worker,
+                initargs=(pids, initializer, initargs)) as pool:
+            pending: set[concurrent.futures.Future[Any]] = set()
+            while todo or pending:
+                if stop:
+                    stopped = True
+                    todo.clear()
+                    _stop_workers(pids, signalled)
+                while todo and len(pending) < workers:
+                    name, (fn, args) = todo.pop(0)
+                    future = pool.submit(_call, fn, args)
+                    futures[future] = name
+                    pending.add(future)
+                _, pending = concurrent.futures.wait(
+                    pending, timeout=WAIT_S, return_when=concurrent.futures.FIRST_COMPLETED)
+                if every is not None:
+                    every()
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    if every is not None:
+        every()   # the workers have exited: whatever they reported is in
+    if stopped or stop:
+        raise KeyboardInterrupt
+    results = {name: future.result() for future, name in futures.items()}
+    return {name: results[name] for name in calls}
+
+
+def _catch_sigint(stop: list[bool]) -> Any:
+    """SIGINT appends to ``stop`` (the previous handler is returned); None, leaving signals
+    alone, outside the main thread."""
+    try:
+        return signal.signal(signal.SIGINT, lambda signum, frame: stop.append(True))
+    except ValueError:   # not the main thread
+        return None
+
+
+def _stop_workers(pids: Any, signalled: set[int]) -> None:
+    """Send :data:`STOP_SIGNAL` to each worker that has told its pid since (``signalled``:
+    the pids sent it before, which this adds to)."""
+    while not pids.empty():
+        pid = pids.get()
+        if pid in signalled:
+            continue
+        signalled.add(pid)
+        with contextlib.suppress(ProcessLookupError):   # it has ended
+            os.kill(pid, STOP_SIGNAL)
