@@ -3,6 +3,7 @@ descriptor (socket, pty) — python-can's habit."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import threading
@@ -201,5 +202,9 @@ def pytest_configure(config: pytest.Config) -> None:
     # shared memory or spawn; start it before any test so it is not counted as a leak
     resource_tracker.ensure_running()
     # and the fork server that the bench's children are forked from (it lives as long as
-    # this process, as in any program that starts runs: not a leak of the first bench test)
-    start_fork_server()
+    # this process, as in any program that starts runs: not a leak of the first bench test).
+    # A process forked from one that had started it (mutmut runs each mutant's tests in a
+    # fork of its own process, which ran them once first) finds the server its parent's, not
+    # its child: there it cannot be checked, and no bench test runs (tools/mutation.py)
+    with contextlib.suppress(ChildProcessError):
+        start_fork_server()

@@ -48,6 +48,10 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
     "config": (
         ["hil/config/schema.py", "hil/config/loader.py"],
         ["tests/test_config.py", "tests/test_config_tree.py"]),
+    "identify": (
+        ["hil/identify/fit.py", "hil/identify/kinds.py", "hil/identify/servo.py",
+         "hil/identify/drive.py", "hil/identify/signals.py"],
+        ["tests/test_identify_fit.py", "tests/test_identify_profile.py"]),
 }
 
 
