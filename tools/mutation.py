@@ -51,7 +51,8 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
     "identify": (
         ["hil/identify/fit.py", "hil/identify/kinds.py", "hil/identify/servo.py",
          "hil/identify/drive.py", "hil/identify/signals.py"],
-        ["tests/test_identify_fit.py", "tests/test_identify_profile.py"]),
+        ["tests/test_identify_fit.py", "tests/test_identify_profile.py",
+         "tests/test_identify_models.py", "tests/test_identify_guesses.py"]),
 }
 
 
