@@ -1,0 +1,334 @@
+"""The pure helpers of ``hil identify`` on small hand-built inputs (milliseconds each): the
+first-motion lag, the dead band, the windowed rate, the servo's and the drive's first guesses,
+the model-kind lookup, and the excitation signals' shapes. Every expectation is worked out by
+hand from the helper's documented meaning, not taken from its output."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pytest
+
+import hil.identify.kinds as kinds_module
+from hil.errors import ConfigError
+from hil.identify.kinds import (
+    DRIVE,
+    ENTRY_POINTS,
+    SERVO,
+    _drive_guess,
+    _first_motion_lag,
+    _rate,
+    _servo_guess,
+    dead_band,
+    kind_for,
+)
+from hil.identify.signals import LEAD_S, Signal, delayed_changes
+
+pytestmark = [pytest.mark.unit, pytest.mark.timeout(60)]
+
+COUNT = 2.0 * math.pi / 4096
+DT = 0.01
+R = 0.25            # a dead-band resolution that is exact in binary: half of it is 0.125
+
+
+def _series(n: int, changes: Sequence[tuple[int, float]], start: float = 0.0) -> np.ndarray:
+    """``n`` samples at ``start``, taking each ``(index, value)`` from that index on."""
+    out = np.full(n, start)
+    for index, value in changes:
+        out[index:] = value
+    return out
+
+
+def _lag(sp: np.ndarray, y: np.ndarray, noise: float) -> float:
+    return _first_motion_lag(np.arange(len(sp)) * DT, sp, y, noise)
+
+
+# --- _first_motion_lag ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("k", [1, 3, 7])
+def test_the_lag_is_the_time_from_the_step_to_the_first_move(k: int) -> None:
+    sp = _series(30, [(10, 1.0)])
+    y = _series(30, [(10 + k, 2.5)], start=2.0)     # rests at 2.0, moves k samples after
+    assert _lag(sp, y, 0.1) == pytest.approx(k * DT, abs=1e-12)
+
+
+def test_rest_within_the_noise_counts_and_the_move_is_measured_from_the_last_sample() -> None:
+    y = _series(30, [(8, 2.25), (9, 2.0), (12, 2.375), (13, 3.0)], start=2.0)
+    # the rest wiggles by exactly the noise (not beyond it); 2.375 is beyond it from 2.0
+    assert _lag(_series(30, [(10, 1.0)]), y, 0.25) == pytest.approx(2 * DT, abs=1e-12)
+
+
+def test_a_move_of_exactly_the_noise_is_not_a_move() -> None:
+    y = _series(30, [(11, 2.25), (14, 3.0)], start=2.0)
+    assert _lag(_series(30, [(10, 1.0)]), y, 0.25) == pytest.approx(4 * DT, abs=1e-12)
+
+
+def test_a_step_while_the_setpoint_was_still_changing_is_skipped() -> None:
+    sp = _series(30, [(10, 1.0), (12, 2.0)])        # the second step is 2 samples after one
+    y = _series(30, [(15, 1.0)])
+    assert _lag(sp, y, 0.1) == pytest.approx(5 * DT, abs=1e-12)    # the first step's only
+
+
+def test_a_step_while_the_feedback_still_moved_is_skipped_and_later_ones_still_count() -> None:
+    sp = _series(40, [(10, 1.0), (30, 2.0)])
+    y = np.concatenate([np.arange(10.0), _series(30, [(23, 12.0)], start=9.0)])
+    assert _lag(sp, y, 0.1) == pytest.approx(3 * DT, abs=1e-12)
+
+
+def test_the_rest_before_a_step_is_the_six_samples_before_it() -> None:
+    # two steps 6 samples apart, the feedback unmoved between: both begun at rest
+    sp = _series(30, [(10, 1.0), (16, 2.0)])
+    y = _series(30, [(18, 1.0)])
+    assert _lag(sp, y, 0.1) == pytest.approx(5 * DT, abs=1e-12)    # median of 8 and 2
+    # a feedback settled 6 samples before the step is at rest
+    sp = _series(30, [(20, 1.0)])
+    y = _series(30, [(14, 0.5), (23, 1.0)])
+    assert _lag(sp, y, 0.1) == pytest.approx(3 * DT, abs=1e-12)
+
+
+def test_a_step_needs_six_samples_before_it() -> None:
+    sp = _series(30, [(3, 1.0), (20, 2.0)])
+    assert _lag(sp, _series(30, [(24, 1.0)]), 0.1) == pytest.approx(4 * DT, abs=1e-12)
+    sp = _series(30, [(6, 1.0)])
+    assert _lag(sp, _series(30, [(8, 1.0)]), 0.1) == pytest.approx(2 * DT, abs=1e-12)
+
+
+def test_the_lag_is_zero_without_a_step_or_without_a_move() -> None:
+    assert _lag(np.zeros(30), _series(30, [(12, 1.0)]), 0.1) == 0.0
+    assert _lag(_series(30, [(10, 1.0)]), np.zeros(30), 0.1) == 0.0
+
+
+# --- dead_band ------------------------------------------------------------------------------
+
+def test_the_dead_band_lies_between_the_goals_that_left_the_shaft_still_and_those_that_moved_it(
+) -> None:
+    # a goal of 5 counts leaves the shaft still, one of 9 counts (from the same rest) moves it
+    sp = np.array([0] * 5 + [5] * 6 + [9] * 6, dtype=float) * COUNT
+    y = np.array([0] * 11 + [0, 0, 3, 6, 9, 9], dtype=float) * COUNT
+    assert dead_band(sp, y, COUNT) == pytest.approx(8 * COUNT, rel=1e-12)
+    # without a goal that moved it: the largest still one
+    assert dead_band(sp[:11], y[:11], COUNT) == pytest.approx(5 * COUNT, rel=1e-12)
+    # a still goal larger than a moving one: at least the largest still one
+    sp = np.array([0] * 5 + [7] * 6 + [6] * 6, dtype=float) * COUNT
+    y = np.array([0] * 11 + [0, 0, 3, 6, 6, 6], dtype=float) * COUNT
+    assert dead_band(sp, y, COUNT) == pytest.approx(7 * COUNT, rel=1e-12)
+
+
+def test_the_dead_band_is_rounded_to_the_resolution() -> None:
+    sp = np.array([0] * 4 + [0.85] * 4)        # 3.4 resolutions
+    assert dead_band(sp, np.zeros(8), R) == 0.75
+
+
+@pytest.mark.parametrize(("sp", "y", "band"), [
+    ([0, 0, 0.5, 0.5, 0.5, 0.5], [0] * 6, 0.0),               # goal at sample 2: no rest seen
+    ([0, 0, 0, 0.5, 0.5, 0.5], [0] * 6, 0.5),                 # goal at sample 3: counts
+    ([0] * 4 + [0.5] * 2 + [0] * 3, [0] * 9, 0.0),            # held 2 samples: skipped
+    ([0] * 4 + [0.5] * 3, [0] * 7, 0.5),                      # held 3 samples: counts
+    ([0] * 5 + [0.75] * 3, [0] * 4 + [0.25] * 4, 0.0),        # still moving when it came
+    ([0] * 5 + [0.75] * 3 + [1.0] * 3, [0] * 4 + [0.25] * 7, 0.75),   # ... the next counts
+    ([0] * 4 + [0.5] * 3, [0.25] + [0] * 6, 0.5),             # moved 3 samples before: rest
+    ([0] * 4 + [0.625] * 4, [0, 0] + [0.125] * 6, 0.5),       # crept half a resolution: rest
+    ([0] * 4 + [0.75] * 3, [0, 0, 0.125, 0, 0, 0, 0], 0.75),  # error from the last sample
+    ([0] * 4 + [0.75] * 4, [0] * 4 + [0, 0.125, 0, 0], 0.75),  # half a resolution: still
+    ([0] * 4 + [0.75] * 4, [0] * 4 + [0, 0.25, 0.5, 0.75], 0.0),   # only moving goals
+])
+def test_the_dead_band_counts_only_goals_that_came_to_a_shaft_at_rest(
+        sp: list[float], y: list[float], band: float) -> None:
+    assert dead_band(np.array(sp, dtype=float), np.array(y, dtype=float), R) == band
+
+
+# --- _rate ----------------------------------------------------------------------------------
+
+def test_the_rate_spans_the_window() -> None:
+    t = np.arange(40) / 128.0                 # 0.02 s is 2.56 samples: a 3-sample window
+    got = _rate(t, t**2)
+    assert got == pytest.approx(2.0 * t[:-3] + 3.0 / 128.0, abs=1e-12)
+    t = np.arange(10) * 0.25
+    assert _rate(t, t**2 * 16.0, 0.5) == pytest.approx(8.0 * np.arange(8) + 8.0, abs=1e-12)
+
+
+def test_the_rate_spans_at_least_one_sample_and_a_repeated_time_adds_no_slope() -> None:
+    t = np.arange(10) * 0.25                  # the 0.02 s window is shorter than a sample
+    y = np.arange(10.0) ** 2
+    assert _rate(t, y) == pytest.approx(4.0 * (2.0 * np.arange(9) + 1.0), abs=1e-12)
+    got = _rate(np.array([0.0, 0.25, 0.25, 0.5, 0.75]), np.arange(5.0))
+    assert got.tolist() == [4.0, 0.0, 4.0, 4.0]
+
+
+# --- the first guesses ----------------------------------------------------------------------
+
+def test_the_servo_guess_of_a_still_shaft_takes_the_floors() -> None:
+    t = np.arange(40) / 128.0
+    sp = _series(40, [(10, 3 * COUNT)])
+    got = _servo_guess(t, sp, np.zeros(40))
+    assert got == pytest.approx([0.0, 0.1, 2.0, 20.0, 3 * COUNT, 0.0], rel=1e-9, abs=1e-15)
+
+
+def test_the_servo_guess_of_a_moving_shaft() -> None:
+    t = np.arange(60) / 128.0
+    sp = _series(60, [(8, 3 * COUNT), (20, 50 * COUNT)])
+    steps = np.clip(np.arange(60) - 21, 0, 25) * 2.0       # 2 counts a sample from 22 to 46
+    y = steps * COUNT
+    got = _servo_guess(t, sp, y)
+    speed = 2 * COUNT * 128.0                               # pi/8 rad/s
+    # first move beyond 1.5 counts at 22: 14 and 2 samples after the steps, median 8;
+    # the 3-count goal left it still, the 50-count one moved it: 49 counts
+    assert got == pytest.approx([8 / 128.0, speed, 20.0 * speed, 20.0, 49 * COUNT, 0.0],
+                                rel=1e-9, abs=1e-15)
+
+
+def test_the_drive_guess_takes_the_99th_percentile_of_the_acceleration() -> None:
+    t = np.arange(120) * 0.25
+    sp = _series(120, [(10, 100.0)])
+    inc = np.zeros(119)
+    inc[11:] = 0.375                          # 1.5 rad/s^2 from sample 12 on
+    inc[99] = 2.5                             # one outlier of 10 rad/s^2, above 99 %
+    y = np.concatenate([[0.0], np.cumsum(inc)])
+    # the first move beyond 0.5 rad/s is 0.75 at sample 13: 3 samples after the step
+    assert _drive_guess(t, sp, y) == pytest.approx([0.75, 0.05, 1.5], rel=1e-12)
+    assert _drive_guess(t, sp, np.zeros(120)) == [0.0, 0.05, 1.0]
+
+
+# --- kind_for -------------------------------------------------------------------------------
+
+def test_kind_for_finds_the_built_in_kinds() -> None:
+    assert kind_for("sm150", "devices.arm.model") is SERVO
+    assert kind_for("v90", "devices.axis.model") is DRIVE
+
+
+class _EntryPoint:
+    def __init__(self, value: object) -> None:
+        self.value = value
+
+    def load(self) -> object:
+        return self.value
+
+
+def test_kind_for_reads_the_packages_kinds_and_names_the_served_models(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    extra = replace(DRIVE, name="pump", models=("p1", "p2"))
+
+    def entry_points(*, group: str) -> list[Any]:
+        return [_EntryPoint(extra), _EntryPoint("not a kind")] if group == ENTRY_POINTS else []
+
+    monkeypatch.setattr(kinds_module, "entry_points", entry_points)
+    assert kind_for("p2", "devices.pump.model") is extra
+    with pytest.raises(ConfigError) as caught:
+        kind_for("xyz", "devices.pump.model")
+    assert caught.value.key == "devices.pump.model"
+    assert caught.value.got == "xyz"
+    assert str(caught.value) == ("'devices.pump.model' must be a device of a model a model "
+                                 "kind serves (sm150, v90, p1, p2), got 'xyz'")
+
+
+# --- the signals ----------------------------------------------------------------------------
+
+def test_an_unknown_signal_kind_is_refused_with_the_known_ones() -> None:
+    with pytest.raises(ValueError) as caught:
+        Signal("sine", 1.0, 4.0)
+    assert str(caught.value) == ("signal kind 'sine' is not one of steps, prbs, chirp, "
+                                 "multisine")
+
+
+def test_a_signal_is_its_offset_outside_the_active_part() -> None:
+    s = Signal("prbs", 2.0, 4.0, offset=10.0, hold_s=0.5)     # active from 0.5 to 3.5 s
+    assert s.at(np.array([-5.0, 0.0, 0.49, 3.5, 3.9, 4.0])).tolist() == [10.0] * 6
+    inside = s.at(np.array([0.5, 1.0, 3.0, 3.49]))
+    assert set(inside.tolist()) <= {8.0, 12.0}
+
+
+def test_prbs_switches_only_at_multiples_of_its_bit_between_plus_and_minus_amplitude() -> None:
+    s = Signal("prbs", 3.0, 101.0, hold_s=0.5)                # bits of 0.125 s, 800 of them
+    t = np.arange(0, 101 * 64 + 1) / 64.0                      # 8 samples a bit, to the end
+    x = s.at(t)
+    active = (t >= LEAD_S) & (t < 101.0 - LEAD_S)
+    assert set(x[active].tolist()) == {-3.0, 3.0}
+    assert set(x[~active].tolist()) == {0.0}
+    switches = np.flatnonzero(np.diff(x[active]) != 0.0) + 1  # sample indices from 0.5 s
+    assert np.all(switches % 8 == 0)
+    assert np.min(np.diff(switches)) == 8                     # a bit lasts 0.125 s
+    assert switches[-1] >= 8 * 700                            # it keeps switching to the end
+
+
+def test_prbs_last_bit_is_a_bit_of_its_own() -> None:
+    # over several seeds, some sequence switches at the start of its last bit (2.875 s)
+    last = [Signal("prbs", 1.0, 4.0, hold_s=0.5, seed=seed).at(np.array([3.374, 3.376]))
+            for seed in range(1, 13)]
+    assert any(pair[0] != pair[1] for pair in last)
+
+
+def test_a_signal_is_reproducible_from_its_seed() -> None:
+    t = np.arange(0.0, 10.0, 0.05)
+    for kind in ("steps", "prbs"):
+        first = Signal(kind, 1.0, 10.0, seed=5).at(t)
+        assert np.array_equal(first, Signal(kind, 1.0, 10.0, seed=5).at(t))
+        assert not np.array_equal(first, Signal(kind, 1.0, 10.0, seed=6).at(t))
+
+
+def _levels(s: Signal, holds: int) -> np.ndarray:
+    """The level of each hold, checking it holds for the whole hold (4 samples a hold)."""
+    t = LEAD_S + np.arange(holds * 4) * (s.hold_s / 4.0)
+    x = s.at(t).reshape(holds, 4)
+    assert np.all(x == x[:, :1])
+    return x[:, 0]
+
+
+def test_steps_hold_each_level_for_their_hold_and_change_level_at_every_hold() -> None:
+    s = Signal("steps", 4.0, 1001.0, hold_s=0.5)               # 2000 holds
+    levels = _levels(s, 2000)
+    assert np.all(np.abs(levels) <= 4.0)
+    step = np.diff(np.concatenate([[0.0], levels]))
+    drawn = np.abs(levels) < 4.0                              # not cut at the rail
+    assert np.all(np.abs(step[drawn]) >= 0.04 * (1 - 1e-12))  # a hundredth of the amplitude
+    assert np.min(np.abs(step[drawn])) < 0.08                 # ... and draws reach it
+    assert np.max(np.abs(step)) <= 8.0
+    # the direction is drawn: small steps go either way where the other way fits too
+    before = np.concatenate([[0.0], levels[:-1]])
+    small = np.abs(step) < 0.08
+    assert np.any(small & (step > 0) & (before - step >= -4.0))
+    assert np.any(small & (step < 0) & (before - step <= 4.0))
+
+
+def test_steps_are_at_least_the_given_small_size() -> None:
+    s = Signal("steps", 1.0, 1001.0, hold_s=0.5, small=0.5)
+    levels = _levels(s, 2000)
+    step = np.diff(np.concatenate([[0.0], levels]))
+    drawn = np.abs(levels) < 1.0              # a step cut at the rail may be shorter
+    assert np.all(np.abs(step[drawn]) >= 0.5)
+    assert np.min(np.abs(step[drawn])) < 0.55
+
+
+def test_the_chirp_sweeps_its_frequency_exponentially_from_a_tenth_of_a_hertz() -> None:
+    # active 3 s, 0.1 -> 0.8 Hz: the frequency doubles every second, f = 0.1 * 2**tau, so the
+    # phase is 2 pi * 0.1 * (2**tau - 1) / ln 2
+    s = Signal("chirp", 2.0, 4.0, offset=1.0, f_max_hz=0.8)
+    tau = np.array([0.0, 0.3, 1.0, 1.7, 2.0, 2.5, 2.99])
+    phase = 2.0 * math.pi * 0.1 * (2.0**tau - 1.0) / math.log(2.0)
+    assert s.at(LEAD_S + tau) == pytest.approx(1.0 + 2.0 * np.sin(phase), abs=1e-9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                       # no overflow far past the end
+        assert s.at(np.array([2000.0, 1e6])).tolist() == [1.0, 1.0]
+
+
+def test_the_multisine_is_eight_schroeder_phased_sines_from_a_tenth_of_a_hertz() -> None:
+    # 0.1 .. 0.8 Hz: 0.1 Hz apart, each of 1.6/8 of the amplitude, phase -pi k (k-1) / 8
+    s = Signal("multisine", 2.0, 11.0, f_max_hz=0.8)
+    tau = np.arange(1000) / 100.0                             # the 10 s active part
+    x = s.at(LEAD_S + tau)
+    assert np.max(np.abs(x)) < 2.0                            # not clipped
+    spectrum = np.fft.rfft(x) * 2.0 / len(x)                  # bin m is 0.1 m Hz
+    k = np.arange(1, 9)
+    expected = 0.4 * -1j * np.exp(-1j * math.pi * k * (k - 1) / 8)
+    assert spectrum[1:9] == pytest.approx(expected, abs=1e-9)
+    assert np.max(np.abs(np.delete(spectrum, k))) < 1e-9
+
+
+def test_delayed_changes_are_the_setpoint_changes_shifted_by_the_dead_time() -> None:
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
+    sp = np.array([0.0, 0.0, 1.0, 1.0, 3.0, 3.0])
+    assert delayed_changes(t, sp, 0.25) == ([0.25, 2.25, 4.25], [0.0, 1.0, 3.0])
