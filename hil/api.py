@@ -18,7 +18,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,7 @@ from hil.data.rundir import (
 )
 from hil.errors import ConfigError
 from hil.sim.loop import simulate as run_scenario
-from hil.sim.pool import run_in_pool
+from hil.sim.pool import raise_if_stopped, run_in_pool
 from hil.sim.run import cores
 from hil.tick import MEASURED_ROW, UNITS
 
@@ -122,11 +122,20 @@ def _config(config: Config | str | Path) -> Config:
 
 def simulate(config: Config | str | Path) -> Run:
     """Run ``config``'s scenario faster than real time, in memory (no files)."""
-    config = _config(config)
+    return _simulate(_config(config))
+
+
+def _simulate_in_worker(config: Config) -> Run:
+    """:func:`simulate` on a pool's worker, ending at its next progress report when the pool
+    is stopped (:mod:`hil.sim.pool`)."""
+    return _simulate(config, raise_if_stopped)
+
+
+def _simulate(config: Config, progress: Callable[[float], None] | None = None) -> Run:
     if config.has_devices:
         raise ConfigError("devices", "absent for hil.simulate (a config with devices is a "
                           "bench run: hil run CONFIG)", ", ".join(config.devices), config.file)
-    result = run_scenario(config.scenario)
+    result = run_scenario(config.scenario, progress=progress)
     metrics = json.loads(json.dumps(json_ready(
         {**result.metrics, "elapsed_s": result.elapsed_s})))
     ticks = Ticks({name: result[name] for name in result.columns}, result.units)
@@ -156,8 +165,8 @@ def compare(config: Config | str | Path, controllers: Sequence[str] = (),
     workers = min(len(configs), workers or cores())
     if workers <= 1:
         return {name: simulate(run_config) for name, run_config in configs.items()}
-    return run_in_pool({name: (simulate, (run_config,)) for name, run_config in configs.items()},
-                       workers)
+    return run_in_pool({name: (_simulate_in_worker, (run_config,))
+                        for name, run_config in configs.items()}, workers)
 
 
 def open_run(run_dir: str | Path) -> Run:

@@ -7,10 +7,12 @@ raising where it lands (a KeyboardInterrupt raised inside concurrent.futures' ow
 ever: a CI run here saw ``hil compare`` hang after a Ctrl-C once in nine). The workers ignore
 SIGINT (Ctrl-C in a terminal reaches the whole process group); on the flag the parent hands
 out no more runs and sends each worker :data:`STOP_SIGNAL` once (a worker still starting, as
-soon as it has told its pid), which interrupts the run it is doing (a KeyboardInterrupt there:
-the run closes its files and says ``interrupted``) and keeps it from starting another; once
-every run handed out has ended, :func:`run_in_pool` raises KeyboardInterrupt. A SIGINT sent to
-the parent alone stops the runs the same way.
+soon as it has told its pid). That signal too only sets a flag, which keeps the worker from
+starting another run and which the run polls at a point of its own choosing: its progress
+callback, :func:`raise_if_stopped`, raises KeyboardInterrupt there (the run closes its files
+and says ``interrupted``; raised from the signal handler, it could land inside the progress
+queue's own lock in the same way). Once every run handed out has ended, :func:`run_in_pool`
+raises KeyboardInterrupt. A SIGINT sent to the parent alone stops the runs the same way.
 """
 
 from __future__ import annotations
@@ -30,11 +32,9 @@ STOP_SIGNAL = signal.SIGUSR1
 WAIT_S = 0.05
 """How often the parent looks at the stop flag and calls its ``every`` callback [s]."""
 
-_in_a_run = False
-"""In a worker: whether a run is going (what :data:`STOP_SIGNAL` interrupts)."""
-
 _stopping = False
-"""In a worker: whether :data:`STOP_SIGNAL` came (no run starts after it)."""
+"""In a worker: whether :data:`STOP_SIGNAL` came (no run starts after it, and the one going
+ends at its next :func:`raise_if_stopped`)."""
 
 
 def _start_worker(pids: Any, initializer: Callable[..., None] | None,
@@ -42,29 +42,28 @@ def _start_worker(pids: Any, initializer: Callable[..., None] | None,
     """A worker's initializer: SIGINT ignored, :data:`STOP_SIGNAL` handled, its pid told to
     the parent, then the caller's own initializer."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(STOP_SIGNAL, _interrupt_the_run)
+    signal.signal(STOP_SIGNAL, _note_the_stop)
     pids.put(os.getpid())
     if initializer is not None:
         initializer(*initargs)
 
 
-def _interrupt_the_run(signum: int, frame: FrameType | None) -> None:
+def _note_the_stop(signum: int, frame: FrameType | None) -> None:
     global _stopping
     _stopping = True
-    if _in_a_run:
+
+
+def raise_if_stopped(fraction: float = 0.0) -> None:
+    """KeyboardInterrupt when this worker was told to stop (in any other process: never); a
+    run's progress callback (``fraction`` is not used)."""
+    if _stopping:
         raise KeyboardInterrupt
 
 
 def _call(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
-    """One run in a worker, interrupted by :data:`STOP_SIGNAL` while it goes, refused after."""
-    global _in_a_run
-    _in_a_run = True
-    try:
-        if _stopping:
-            raise KeyboardInterrupt
-        return fn(*args)
-    finally:
-        _in_a_run = False
+    """One run in a worker, refused once :data:`STOP_SIGNAL` came."""
+    raise_if_stopped()
+    return fn(*args)
 
 
 def run_in_pool(calls: Mapping[str, tuple[Callable[..., Any], tuple[Any, ...]]], workers: int,
@@ -73,9 +72,10 @@ def run_in_pool(calls: Mapping[str, tuple[Callable[..., Any], tuple[Any, ...]]],
                 every: Callable[[], None] | None = None) -> dict[str, Any]:
     """``fn(*args)`` of each of ``calls`` (by name) on ``workers`` spawned processes, each
     handed out when a worker is free, their results by name in the order given; a call's
-    exception is raised here. ``initializer(*initargs)`` runs in each worker as it starts,
-    ``every()`` here about every :data:`WAIT_S` while the runs go and once after. On Ctrl-C:
-    the module's docstring."""
+    exception is raised here. A ``fn`` that is to stop on Ctrl-C calls
+    :func:`raise_if_stopped` now and then (a run: from its progress callback).
+    ``initializer(*initargs)`` runs in each worker as it starts, ``every()`` here about every
+    :data:`WAIT_S` while the runs go and once after. On Ctrl-C: the module's docstring."""
     context = multiprocessing.get_context("spawn")
     pids = context.SimpleQueue()
     stop: list[bool] = []   # appended to by the SIGINT handler (no lock taken in a handler)

@@ -27,6 +27,7 @@ from hil.data.record import BackgroundTickWriter, RunRecorder, TickWriter
 from hil.data.rundir import RunStatus, count_rows, read_ticks
 from hil.errors import ControllerError
 from hil.sim.loop import SimResult, rows_of, simulate
+from hil.sim.pool import raise_if_stopped
 from hil.tick import SimRow
 from plant.disturbances import Disturbance3
 from plant.params import State
@@ -152,8 +153,14 @@ def run_in_worker(config: Config, run_dir: str, columns: Sequence[str] = ()
                   ) -> tuple[str, str, dict[str, np.ndarray]]:
     """:func:`run_to_dir` in a worker process (``hil compare`` on several cores): the run's
     status, its reason and its ``columns`` (what the caller reads of the table beyond the
-    files), its progress on the queue :func:`report_progress_to` gave."""
+    files), its progress on the queue :func:`report_progress_to` gave; it ends
+    ``interrupted`` at its next progress report once the pool is stopped."""
     queue = _progress_queue
-    progress = None if queue is None else (lambda fraction: queue.put((run_dir, fraction)))
+
+    def progress(fraction: float) -> None:
+        raise_if_stopped()   # Ctrl-C, here rather than wherever the signal came (hil.sim.pool)
+        if queue is not None:
+            queue.put((run_dir, fraction))
+
     result = run_to_dir(config, run_dir, progress)
     return result.status, result.reason, {c: np.array(result[c]) for c in columns}
