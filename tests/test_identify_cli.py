@@ -183,8 +183,9 @@ wall-clock dead time, changes the turn (runs with 1-30 overruns and device error
 0.113-0.217 rad^2/s^2 against 0.105 on a quiet host; two overruns and 49 ms of pauses, -7 %);
 five pauses of 16 ms in all moved it 1 %.
 tests/test_bench_run.py holds the bench's own overrun claim."""
-ATTEMPTS = 4
-"""Runs of one device set tried until one is quiet (:data:`QUIET`)."""
+ATTEMPTS = 6
+"""Runs of one device set tried until one is quiet (:data:`QUIET`): a clean-clone CI run here
+saw four in a row that the host had paused for 0.2-3.4 s each."""
 REPEATS = 2
 """Quiet runs of the real devices and of the twins, their metrics averaged: what timing
 differences remain below :data:`QUIET` halve their variance."""
