@@ -11,6 +11,7 @@ import json
 import math
 import shutil
 from pathlib import Path
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -201,16 +202,12 @@ def _mean_table_1(root: Path, name: str, emulators: dict[str, dict[str, object]]
     return {key: sum(m[key] for m in each) / runs for key in TABLE_1}
 
 
-def _disturbance(metrics: dict[str, object]) -> str | None:
+def _disturbance(metrics: dict[str, Any]) -> str | None:
     """What of the host a run's metrics.json shows beyond :data:`QUIET`, or None."""
-    devices = metrics["devices"]
-    pauses = metrics["host_pauses"]
-    assert isinstance(devices, dict) and isinstance(pauses, dict)
     seen = {"overruns": metrics["overruns"],
-            "device_errors": sum(device["errors"] for device in devices.values()),
-            "host_pause_total_s": pauses["total_s"]}
-    beyond = [f"{key} {value}" for key, value in seen.items()
-              if float(value) > QUIET[key]]   # type: ignore[arg-type]
+            "device_errors": sum(device["errors"] for device in metrics["devices"].values()),
+            "host_pause_total_s": metrics["host_pauses"]["total_s"]}
+    beyond = [f"{key} {value}" for key, value in seen.items() if float(value) > QUIET[key]]
     return ", ".join(beyond) or None
 
 

@@ -81,9 +81,7 @@ def run_in_pool(calls: Mapping[str, tuple[Callable[..., Any], tuple[Any, ...]]],
     stop: list[bool] = []   # appended to by the SIGINT handler (no lock taken in a handler)
     previous = _catch_sigint(stop)
     todo = list(calls.items())
-    futures: dict[concurrent.futures.Future[Any], str] = {}
-    stopped = False
-    signalled: set[int] = set()
+    futures: dict[concurrent.futures.Future[Any], str] = {}   # in the order of ``calls``
     try:
         with concurrent.futures.ProcessPoolExecutor(
                 workers, mp_context=context, initializer=_start_worker,
@@ -91,9 +89,8 @@ def run_in_pool(calls: Mapping[str, tuple[Callable[..., Any], tuple[Any, ...]]],
             pending: set[concurrent.futures.Future[Any]] = set()
             while todo or pending:
                 if stop:
-                    stopped = True
                     todo.clear()
-                    _stop_workers(pids, signalled)
+                    _stop_workers(pids)
                 while todo and len(pending) < workers:
                     name, (fn, args) = todo.pop(0)
                     future = pool.submit(_call, fn, args)
@@ -108,10 +105,9 @@ def run_in_pool(calls: Mapping[str, tuple[Callable[..., Any], tuple[Any, ...]]],
             signal.signal(signal.SIGINT, previous)
     if every is not None:
         every()   # the workers have exited: whatever they reported is in
-    if stopped or stop:
+    if stop:
         raise KeyboardInterrupt
-    results = {name: future.result() for future, name in futures.items()}
-    return {name: results[name] for name in calls}
+    return {name: future.result() for future, name in futures.items()}
 
 
 def _catch_sigint(stop: list[bool]) -> Any:
@@ -123,13 +119,9 @@ def _catch_sigint(stop: list[bool]) -> Any:
         return None
 
 
-def _stop_workers(pids: Any, signalled: set[int]) -> None:
-    """Send :data:`STOP_SIGNAL` to each worker that has told its pid since (``signalled``:
-    the pids sent it before, which this adds to)."""
+def _stop_workers(pids: Any) -> None:
+    """Send :data:`STOP_SIGNAL` to each worker that has told its pid since the last call (each
+    tells it once, as it starts)."""
     while not pids.empty():
-        pid = pids.get()
-        if pid in signalled:
-            continue
-        signalled.add(pid)
         with contextlib.suppress(ProcessLookupError):   # it has ended
-            os.kill(pid, STOP_SIGNAL)
+            os.kill(pids.get(), STOP_SIGNAL)
