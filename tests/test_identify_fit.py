@@ -98,13 +98,24 @@ def test_a_fit_holds_the_whole_record_s_model_its_split_and_both_fits() -> None:
 def test_the_parameters_deviations_scale_with_the_noise() -> None:
     """cov = s^2 (J^T J)^-1 with s^2 the residual variance: the same record with twice the
     noise (the same draws) fits to nearly the same values, so J is nearly the same and each
-    deviation doubles (s doubles); each is small against its value. (At 1 rad/s of noise the
-    first guess of the dead time, the feedback's first move beyond 0.5 rad/s, is lost in the
-    noise and the fit ends elsewhere: 0.65 s for 0.08 s.)"""
+    deviation doubles (s doubles); each is small against its value."""
     one, two = identify(DRIVE, _drive_record(0.25)), identify(DRIVE, _drive_record(0.5))
     for name, value in one.values.items():
         assert two.std[name] / one.std[name] == pytest.approx(2.0, rel=0.15), name
         assert 0.0 < one.std[name] < 0.05 * value, name
+
+
+@pytest.mark.parametrize("noise", [1.0, 2.0])
+def test_the_drive_fit_recovers_its_parameters_through_the_noise(noise: float) -> None:
+    """The first guesses read the noise off the record (the dead time's first move beyond
+    five of its deviations, the acceleration over a window it does not inflate): with the
+    fixed 0.5 rad/s and 20 ms of before, 1 rad/s of noise already ended the fit in another
+    minimum (0.65 s for the 0.08 s speed loop, 62 % validation)."""
+    fit = identify(DRIVE, _drive_record(noise))
+    assert fit.values["dead_time_s"] == pytest.approx(0.02, abs=0.005)
+    assert fit.values["speed_time_constant_s"] == pytest.approx(0.08, rel=0.10)
+    assert fit.values["ramp_acceleration_rad_s2"] == pytest.approx(157.0, rel=0.02)
+    assert fit.validation_fit >= 75.0
 
 
 def test_the_fit_figure_is_matlab_compare_nrmse() -> None:

@@ -19,6 +19,9 @@ from hil.errors import ConfigError
 from hil.identify.kinds import (
     DRIVE,
     ENTRY_POINTS,
+    LONGEST_RATE_WINDOW_S,
+    NOISE_SIGMAS,
+    RATE_NOISE,
     SERVO,
     _drive_guess,
     _first_motion_lag,
@@ -26,6 +29,7 @@ from hil.identify.kinds import (
     _servo_guess,
     dead_band,
     kind_for,
+    noise_std,
 )
 from hil.identify.signals import LEAD_S, Signal, delayed_changes
 
@@ -192,6 +196,71 @@ def test_the_drive_guess_takes_the_99th_percentile_of_the_acceleration() -> None
     # the first move beyond 0.5 rad/s is 0.75 at sample 13: 3 samples after the step
     assert _drive_guess(t, sp, y) == pytest.approx([0.75, 0.05, 1.5], rel=1e-12)
     assert _drive_guess(t, sp, np.zeros(120)) == [0.0, 0.05, 1.0]
+
+
+def _alternating(n: int, e: float = 1.0) -> np.ndarray:
+    """+e, -e, +e ... : a noise whose second differences are +-4e, median 0 (n even), so
+    noise_std reads 1.4826 * 4e / sqrt(6)."""
+    return e * (1.0 - 2.0 * (np.arange(n) % 2))
+
+
+SIGMA_ALT = 1.4826 * 4.0 / math.sqrt(6.0)      # noise_std of _alternating(n, 1.0)
+
+
+def test_noise_std_reads_white_noise_through_ramps_curves_and_steps() -> None:
+    n, sigma = 20000, 0.7
+    t = np.arange(n) * 0.005
+    smooth = 3.0 * t + 0.4 * t**2 + 25.0 * (t > 40.0)   # a curve's d2 is a constant, not 0
+    noise = sigma * np.random.default_rng(11).standard_normal(n)
+    assert noise_std(smooth + noise) == pytest.approx(sigma, rel=0.03)
+    assert noise_std(smooth + 2.0 * noise) == pytest.approx(2.0 * sigma, rel=0.03)
+    # a steep curve: every second difference 2 c dt^2 = 5, three noise deviations (its median
+    # taken off before the deviation)
+    assert noise_std(1e5 * t**2 + noise) == pytest.approx(sigma, rel=0.03)
+    assert noise_std(_alternating(100)) == pytest.approx(SIGMA_ALT, rel=1e-12)
+
+
+def test_noise_std_of_a_quantised_still_feedback_or_of_two_samples_is_zero() -> None:
+    assert noise_std(_series(200, [(50, 3 * COUNT), (120, 4 * COUNT)])) == 0.0
+    assert noise_std(np.array([1.0, 5.0])) == 0.0
+
+
+def test_the_drive_guess_finds_the_first_move_beyond_the_noise() -> None:
+    # a step at rest answered by a jump 7 samples later, on +-1 rad/s of noise: the rest
+    # wiggles by 2, beyond the 0.5 rad/s floor, so without the noise's threshold (5 sigma,
+    # 12.1 rad/s) no step would be at rest
+    t, sp = np.arange(64) * DT, _series(64, [(20, 100.0)])
+    threshold = NOISE_SIGMAS * SIGMA_ALT
+    assert 11.0 < threshold < 12.5
+    # a jump of 9 moves the feedback at most 11 from the last rest sample: within 5 sigma,
+    # beyond 4 sigma (9.7)
+    for jump, lag in ((20.0, 7 * DT), (9.0, 0.0)):
+        y = _series(64, [(27, jump)]) + _alternating(64)
+        assert _drive_guess(t, sp, y)[0] == pytest.approx(lag, abs=1e-12), jump
+
+
+def test_the_drive_guess_takes_the_acceleration_over_a_window_the_noise_does_not_inflate(
+) -> None:
+    dt = 1.0 / 128.0
+    t, sp = np.arange(256) * dt, np.zeros(256)
+    # a ramp of 200 rad/s^2 with +-1 rad/s of noise: over 20 ms (3 samples, odd) the slopes
+    # are 200 +- 2/(3 dt), 99th percentile 285.33; the window that makes the noise's share
+    # 5 % of it is sqrt(2) sigma / (0.05 * 285.33) = 0.2400 s, 31 samples: 200 + 2/(31 dt)
+    first = 200.0 + 2.0 / (3 * dt)
+    window = math.sqrt(2.0) * SIGMA_ALT / (RATE_NOISE * first)
+    assert math.ceil(window / dt) == 31 and window < LONGEST_RATE_WINDOW_S
+    got = _drive_guess(t, sp, 200.0 * t + _alternating(256))
+    assert got == pytest.approx([0.0, 0.05, 200.0 + 2.0 / (31 * dt)], rel=1e-12)
+    # 0.1 rad/s of noise: 5 samples (odd), 0.0328 s, longer than the 20 ms already taken
+    got = _drive_guess(t, sp, 200.0 * t + _alternating(256, 0.1))
+    assert got[2] == pytest.approx(200.0 + 0.2 / (5 * dt), rel=1e-12)
+    # 0.01 rad/s: 3.4 ms would do, but the window is never shorter than the 20 ms taken first
+    got = _drive_guess(t, sp, 200.0 * t + _alternating(256, 0.01))
+    assert got[2] == pytest.approx(200.0 + 0.02 / (3 * dt), rel=1e-12)
+    # 12 rad/s^2: the window would be 0.70 s (91 samples, odd: 12 + 2/(91 dt)); the longest,
+    # 0.25 s, is 32 samples (even: the noise cancels)
+    got = _drive_guess(t, sp, 12.0 * t + _alternating(256))
+    assert got[2] == pytest.approx(12.0, rel=1e-12)
 
 
 # --- kind_for -------------------------------------------------------------------------------

@@ -74,7 +74,29 @@ def _first_motion_lag(t: np.ndarray, sp: np.ndarray, y: np.ndarray, noise: float
     return float(np.median(lags)) if lags else 0.0
 
 
-def _rate(t: np.ndarray, y: np.ndarray, window_s: float = 0.02) -> np.ndarray:
+NOISE_SIGMAS = 5.0
+"""A feedback departs from rest when it moves more than this many of its noise's standard
+deviations (:func:`noise_std`) from its last sample at rest: a sample's noise alone does so
+about once in 2,500 samples (the difference of two samples: 3.5 of its deviations)."""
+
+
+def noise_std(y: np.ndarray) -> float:
+    """The white noise's standard deviation [y's unit] on a feedback ``y``, from its second
+    differences, which a ramp and a slow lag leave near zero and a step's corners make rare
+    outliers: 1.4826 times their median absolute deviation, over sqrt(6) (the second
+    difference of white noise has six times its variance). 0 for a quantised feedback that
+    is mostly still."""
+    d2 = np.diff(y, 2)
+    if d2.size == 0:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+
+
+RATE_WINDOW_S = 0.02
+"""The window of a slope, unless the noise asks for a longer one [s]."""
+
+
+def _rate(t: np.ndarray, y: np.ndarray, window_s: float = RATE_WINDOW_S) -> np.ndarray:
     """The slope of ``y`` over ``window_s`` [s] (at least one sample), which the timing
     jitter of single exchanges does not inflate."""
     k = max(1, math.ceil(window_s / max(float(np.median(np.diff(t))), 1e-6)))
@@ -123,9 +145,30 @@ def _servo_emulator(values: Mapping[str, float], config: Mapping[str, Any]) -> d
             "backlash_rad": values["backlash_rad"]}
 
 
+RATE_NOISE = 0.05
+"""The drive's acceleration is guessed from the feedback's slope over a window long enough
+that the noise's share of the slope (its deviation, sqrt(2) sigma / window) is at most this
+fraction of the slope over :data:`RATE_WINDOW_S`."""
+
+LONGEST_RATE_WINDOW_S = 0.25
+"""The longest window of that slope [s] (a ramp of the shipped V90 lasts 0.3 s)."""
+
+
 def _drive_guess(t: np.ndarray, sp: np.ndarray, y: np.ndarray) -> list[float]:
+    """Dead time, speed-loop time constant and ramp acceleration to start the fit from: the
+    first move beyond the noise (at least 0.5 rad/s), 0.05 s, and the 99th percentile of the
+    slope over a window the noise does not inflate (:data:`RATE_NOISE`). With the fixed
+    0.5 rad/s and 20 ms, 1 rad/s of noise hid every step's rest and doubled the acceleration,
+    and the fit ended in another minimum."""
+    sigma = noise_std(y)
     accel = float(np.percentile(np.abs(_rate(t, y)), 99.0))
-    return [_first_motion_lag(t, sp, y, 0.5), 0.05, max(accel, 1.0)]
+    if sigma > 0.0 and accel > 0.0:
+        window = math.sqrt(2.0) * sigma / (RATE_NOISE * accel)
+        if window > RATE_WINDOW_S:
+            window = min(window, LONGEST_RATE_WINDOW_S)
+            accel = float(np.percentile(np.abs(_rate(t, y, window)), 99.0))
+    noise = max(0.5, NOISE_SIGMAS * sigma)
+    return [_first_motion_lag(t, sp, y, noise), 0.05, max(accel, 1.0)]
 
 
 def _drive_emulator(values: Mapping[str, float], config: Mapping[str, Any]) -> dict[str, Any]:
