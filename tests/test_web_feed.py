@@ -6,6 +6,7 @@ missing)."""
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import urllib.request
@@ -153,6 +154,40 @@ def test_a_500_hz_run_s_charts_get_every_fifth_tick_and_its_status_every_tick(
         scope.update()
         shown = [round(t * 500) for t in scope.source.data["t"]]
         assert shown == list(range(0, 240, 5))
+    finally:
+        feed.close()
+
+
+def test_a_chart_s_legend_reaches_no_streamed_source_and_shows_each_line_s_style(
+        tmp_path: Path, bench_blocks: tuple[RowRing, WordBlock, int]) -> None:
+    """A legend entry is drawn from a swatch of its line's colour and width on a source that
+    never changes: BokehJS rebuilds a legend whenever anything its items reach changes, so
+    an item of the streamed line itself rebuilt every legend ten times a second."""
+    ring, words, width = bench_blocks
+    config = load_config(CONFIG)
+    feed = Feed(_run_dir(tmp_path, ring, words, width, rate_hz=100.0), config)
+    try:
+        doc = Document()
+        scope = Scope(doc, feed, access(None, None, None))
+        doc.get_model_by_name("chooser0").value = ["u", "r", "psi"]   # a later choice too
+        assert [r.name for r in scope.charts[0].renderers][:3] == ["line:u", "line:r",
+                                                                   "line:psi"]
+        for fig in scope.charts:
+            lines = {r.name.removeprefix("line:"): r for r in fig.renderers
+                     if r.name.startswith("line:")}
+            items = fig.legend[0].items
+            assert len(items) == len(lines) >= 1
+            for item, (column, line) in zip(items, lines.items(), strict=True):
+                assert item.label.value.split(" [")[0] == column
+                assert line.data_source is scope.source
+                (swatch,) = item.renderers
+                assert swatch.data_source is not scope.source
+                # one point (BokehJS draws no swatch for a glyph without data), not drawn
+                assert [len(v) for v in swatch.data_source.data.values()] == [1, 1]
+                assert all(math.isnan(v[0]) for v in swatch.data_source.data.values())
+                assert swatch in fig.renderers
+                assert (swatch.glyph.line_color, swatch.glyph.line_width) == (
+                    line.glyph.line_color, line.glyph.line_width)
     finally:
         feed.close()
 

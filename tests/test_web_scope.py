@@ -18,11 +18,13 @@ from typing import Any
 
 import pytest
 from bench_fakes import started_event
+from bokeh.palettes import Category10_10
 from web_browser import (
     BUTTONS,
     CHART,
     LATEST_T,
     MODEL_TEXT,
+    SWATCHES,
     choose,
     chromium,
     need_chromium,
@@ -58,6 +60,7 @@ class Scene:
     latest: tuple[float | None, float | None] = (None, None)
     reads_apart_s: float = 0.0
     chart: dict[str, Any] = field(default_factory=dict)
+    swatches: list[list[int] | None] = field(default_factory=list)
     fault_seen_after_s: float | None = None
     fault_event: dict[str, Any] | None = None
     no_token_buttons: int = -1
@@ -145,6 +148,7 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
             assert choose(driver, "chooser0", CHOSEN), "the chooser or its item is not there"
             seen.chart = poll(lambda: (lambda c: c if c and f"line:{CHOSEN}" in c["lines"]
                                        else None)(driver.execute_script(CHART, "chart0")), 5.0)
+            seen.swatches = driver.execute_script(SWATCHES, "chart0") or []
             step("column chosen")
             seen.fault_event = next((e for e in read_events(seen.run_dir / "events.jsonl")
                                      if e["kind"] == "fault_injected"), None)
@@ -195,6 +199,17 @@ def test_a_column_chosen_in_the_chooser_appears_in_its_chart_with_its_unit(scene
     assert f"line:{CHOSEN}" in scene.chart["lines"]
     assert f"{CHOSEN} [rad]" in scene.chart["legend"]
     assert "[rad]" in scene.chart["yaxis"][0]
+
+
+def test_each_legend_entry_shows_its_line_s_colour(scene: Scene) -> None:
+    """The swatches are lines of their own (hil.web.page.Scope._show): each is painted, in
+    the colour of the line it names (Category10, in the chart's order)."""
+    expected = [[int(c[i:i + 2], 16) for i in (1, 3, 5)]
+                for c in Category10_10[:len(scene.chart["legend"])]]
+    assert len(scene.swatches) == len(expected)
+    for got, want in zip(scene.swatches, expected, strict=True):
+        assert got is not None, "a legend entry has no swatch painted"
+        assert got == pytest.approx(want, abs=8)   # antialiased: the most opaque pixel
 
 
 FAULT_SEEN_WITHIN_S = 5.0

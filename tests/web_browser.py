@@ -104,6 +104,24 @@ const view = model && Bokeh.index.find_one(model);
 const root = view && view.shadow_el;
 """
 
+SWATCHES = DOC + """
+const fig = doc && doc.get_model_by_name(arguments[0]);
+const legend = fig && fig.center.find(m => m.items !== undefined);
+const view = legend && Bokeh.index.find_one(legend);
+const root = view && view.shadow_el;
+if (!root) return null;
+return Array.from(root.querySelectorAll('canvas')).map(c => {
+  const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+  let rgb = null, most = 0;
+  for (let i = 0; i < d.length; i += 4) {
+    if (d[i + 3] > most) { most = d[i + 3]; rgb = [d[i], d[i + 1], d[i + 2]]; }
+  }
+  return rgb;
+});
+"""
+"""The colour [r, g, b] of the most opaque pixel of each swatch a chart's legend painted (null
+for a swatch with nothing painted), in the legend's order."""
+
 CHOOSER_INPUT = VIEW + "return root ? root.querySelector('input.choices__input--cloned') : null;"
 """A chooser's (MultiChoice's) search box, in its view's shadow root (a Selenium element)."""
 

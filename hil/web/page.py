@@ -26,6 +26,7 @@ from bokeh.models.sources import ColumnDataSource
 from bokeh.models.widgets import Button, Div, MultiChoice, Select
 from bokeh.palettes import Category10_10
 from bokeh.plotting import figure
+from jinja2 import Template
 
 from hil.tick import LATENESS, actuators_in, device_latency_column
 from hil.web.access import Access
@@ -48,6 +49,26 @@ drew every tick of a 500 Hz run took the CPU time the emulated devices needed (5
 
 EVENTS_SHOWN = 40
 """Events listed on the page (the newest first)."""
+
+PAGE = Template("""{% extends base %}
+{% block contents %}
+<style>
+  .hil-scope { display: grid; grid-template-columns: minmax(0, 1fr) auto; gap: 4px 16px;
+               padding: 4px 8px; font-family: sans-serif; font-size: 13px; }
+  .hil-head { grid-column: 1 / span 2; }
+  .hil-side h4 { margin: 10px 0 2px; font-size: 13px; }
+</style>
+<div class="hil-scope">
+  <div class="hil-head">{{ embed(roots.head) }}</div>
+  <div class="hil-strips">{{ embed(roots.strips) }}</div>
+  <div class="hil-side">{{ embed(roots.path) }}<h4>devices</h4>{{ embed(roots.devices) }}
+    <h4>events (newest first)</h4>{{ embed(roots.events) }}</div>
+</div>
+{% endblock %}""")
+"""The page: the head line and controls, the strip charts, and beside them the path, the
+devices and the events, each its own Bokeh root placed by this grid. BokehJS lays a whole
+root out again whenever a text in it changes; in one root, every chart was laid out and
+repainted each time a text panel changed (twice a second)."""
 
 TOKEN_ARG = "token"
 """The URL's query argument that carries the token."""
@@ -205,18 +226,25 @@ class Scope:
             self.stop.on_click(self._stop)
             controls.append(self.stop)
         strips = column([item for pair in zip(choosers, self.charts, strict=False)
-                         for item in pair] + [timing], sizing_mode="stretch_width")
-        side = column(path, Div(text="<b>devices</b>"), self.devices,
-                      Div(text="<b>events</b> (newest first)"), self.events)
-        doc.add_root(column(self.status, row(*controls), row(strips, side,
-                                                            sizing_mode="stretch_width"),
-                            sizing_mode="stretch_width"))
+                         for item in pair] + [timing], sizing_mode="stretch_width",
+                        name="strips")
+        for root in (column(self.status, row(*controls), sizing_mode="stretch_width",
+                            name="head"), strips, path, self.devices, self.events):
+            doc.add_root(root)
+        doc.template = PAGE
         doc.title = f"hil scope: {feed.config.name}"
         self._text()
         doc.add_periodic_callback(self.update, UPDATE_MS)
 
     def _show(self, fig: Any, chosen: Sequence[str]) -> None:
-        """Draw ``chosen`` columns in ``fig``, one line each, labelled with their units."""
+        """Draw ``chosen`` columns in ``fig``, one line each, labelled with their units.
+
+        Each legend entry shows a swatch, a line of the same style on a source of its own
+        that never changes (one NaN point: nothing drawn, no range widened, but BokehJS
+        draws no swatch for a glyph without data). BokehJS rebuilds a legend's entries
+        (their DOM and a canvas each) whenever anything its items reach changes, and an
+        item of the streamed line reaches the streamed source: 10 rebuilds a second of
+        every chart's legend, a quarter of the page's work (benchmarks/bench_scope.py)."""
         units = self.feed.units
         items, renderers = [], []
         chosen = [c for c in chosen if c in self.columns]
@@ -225,13 +253,16 @@ class Scope:
         if set(wanted) - set(self.streamed):
             self.streamed = wanted
             self._load(float(self.span.value))
+        swatches = []
         for k, name in enumerate(chosen):
             label = f"{name} [{units[name]}]" if units.get(name) else name
-            line = fig.line("t", name, source=self.source, line_width=1.5,
-                            color=Category10_10[k % len(Category10_10)], name=f"line:{name}")
-            renderers.append(line)
-            items.append(LegendItem(label=label, renderers=[line]))
-        fig.renderers = renderers
+            style = {"line_width": 1.5, "color": Category10_10[k % len(Category10_10)]}
+            renderers.append(fig.line("t", name, source=self.source, name=f"line:{name}",
+                                      **style))
+            swatch = fig.line([math.nan], [math.nan], name=f"swatch:{name}", **style)
+            swatches.append(swatch)
+            items.append(LegendItem(label=label, renderers=[swatch]))
+        fig.renderers = renderers + swatches
         fig.legend[0].items = items
         fig.yaxis.axis_label = ", ".join(sorted({f"[{units[c]}]" for c in chosen
                                                  if units.get(c)}))
