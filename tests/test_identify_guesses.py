@@ -257,6 +257,10 @@ def test_the_drive_guess_takes_the_acceleration_over_a_window_the_noise_does_not
     # 0.01 rad/s: 3.4 ms would do, but the window is never shorter than the 20 ms taken first
     got = _drive_guess(t, sp, 200.0 * t + _alternating(256, 0.01))
     assert got[2] == pytest.approx(200.0 + 0.02 / (3 * dt), rel=1e-12)
+    # a drive at rest with noise whose slopes over 20 ms all cancel (2 samples at 100 Hz):
+    # no acceleration to widen the window from, the floor of 1 rad/s^2
+    still = _drive_guess(np.arange(256) * 0.01, sp, 7.0 + _alternating(256))
+    assert still == [0.0, 0.05, 1.0]
     # 12 rad/s^2: the window would be 0.70 s (91 samples, odd: 12 + 2/(91 dt)); the longest,
     # 0.25 s, is 32 samples (even: the noise cancels)
     got = _drive_guess(t, sp, 12.0 * t + _alternating(256))
