@@ -12,7 +12,7 @@ from bench_fakes import LagDevice
 
 from drivers.contracts import Drive
 from hil.bench.exchange import BackgroundExchange, attempt
-from hil.bench.safety import OverrunStorm, close_all, make_safe
+from hil.bench.safety import OverrunStorm, close_all, make_safe, pause_explains_overrun
 from hil.config.bench import BenchSettings, check_settings
 from hil.config.loader import resolve
 from hil.errors import ConfigError, DeviceConnectionError
@@ -140,6 +140,16 @@ def test_overruns_the_host_explains_are_not_counted_towards_a_storm() -> None:
     assert not plain.add(0.00, 0.01)
     assert not plain.add(0.39, 0.61)
     assert plain.add(0.62, 0.63)
+
+
+def test_a_host_pause_explains_an_overrun_only_as_far_as_it_lasted() -> None:
+    # a tick of 10 ms that ran 50 ms (40 ms lost) across a 4 ms pause: not the host's
+    assert not pause_explains_overrun(0.35, 0.40, 0.01, 0.004, 0.005)
+    # across a pause of 36 ms (40 ms lost: within the pause and 5 ms): the host's; 34 ms: not
+    assert pause_explains_overrun(0.35, 0.40, 0.01, 0.036, 0.005)
+    assert not pause_explains_overrun(0.35, 0.40, 0.01, 0.034, 0.005)
+    # a tick just past its deadline lost nothing beyond its period: any pause across it
+    assert pause_explains_overrun(0.39, 0.4005, 0.01, 0.003, 0.005)
 
 
 DEVICES = {"propeller": {"url": "emu://v90"}, "rudder": {"url": "emu://sm150"}}

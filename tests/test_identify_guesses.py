@@ -156,6 +156,15 @@ def test_the_rate_spans_the_window() -> None:
     assert _rate(t, t**2 * 16.0, 0.5) == pytest.approx(8.0 * np.arange(8) + 8.0, abs=1e-12)
 
 
+def test_a_window_of_a_whole_number_of_samples_spans_exactly_them() -> None:
+    # the median step of 4000 samples 5 ms apart is 0.004999999999999893 s in floating point,
+    # 20 ms over it 4.000000000000085 steps: still 4 samples, not 5
+    t = np.arange(4000) * 0.005
+    got = _rate(t, np.arange(4000.0) ** 2)
+    assert len(got) == 3996
+    assert got == pytest.approx((8.0 * np.arange(3996) + 16.0) / 0.02, rel=1e-9)
+
+
 def test_the_rate_spans_at_least_one_sample_and_a_repeated_time_adds_no_slope() -> None:
     t = np.arange(10) * 0.25                  # the 0.02 s window is shorter than a sample
     y = np.arange(10.0) ** 2
@@ -265,6 +274,25 @@ def test_the_drive_guess_takes_the_acceleration_over_a_window_the_noise_does_not
     # 0.25 s, is 32 samples (even: the noise cancels)
     got = _drive_guess(t, sp, 12.0 * t + _alternating(256))
     assert got[2] == pytest.approx(12.0, rel=1e-12)
+
+
+def test_the_drive_guess_is_the_99th_percentile_of_the_widened_slope_on_gaussian_noise(
+) -> None:
+    """On a ramp of a rad/s^2 with white noise sigma, a slope over k samples is a plus a
+    normal deviate of sqrt(2) sigma / (k dt): its 99th percentile is a + 2.326 of those (the
+    100th, the largest of 4000, would be about 3.7)."""
+    dt, a, sigma = 0.005, 200.0, 2.0
+    t = np.arange(4000) * dt
+    y = a * t + sigma * np.random.default_rng(3).standard_normal(len(t))
+
+    def p99(k: int) -> float:
+        return a + 2.326 * math.sqrt(2.0) * sigma / (k * dt)
+
+    first = p99(4)                       # 20 ms is 4 samples (not 5: 0.02 / 0.005 > 4.0)
+    k = math.ceil(math.sqrt(2.0) * sigma / (RATE_NOISE * first) / dt)
+    assert 20 <= k <= 24                                   # ~0.107 s
+    got = _drive_guess(t, np.zeros(len(t)), y)[2]
+    assert got == pytest.approx(p99(k), rel=0.04)          # the 100th: ~+13 %
 
 
 # --- kind_for -------------------------------------------------------------------------------

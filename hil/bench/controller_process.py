@@ -62,7 +62,7 @@ from hil.bench.messages import (
     Ready,
     Stats,
 )
-from hil.bench.safety import OverrunStorm, close_all, make_safe
+from hil.bench.safety import OverrunStorm, close_all, make_safe, pause_explains_overrun
 from hil.data.rundir import RunStatus
 from hil.errors import (
     ControllerError,
@@ -466,9 +466,12 @@ class ControlLoop:
             time.sleep(0.0005)   # the witness publishes within its period once it runs
 
     def _host_paused(self, start: float, end: float) -> bool:
-        """Whether the witness saw a host pause across [start, end] [s, monotonic]."""
-        return (self.host_pauses is not None
-                and self.host_pauses.overlapping(start, end, PAUSE_MARGIN_S) is not None)
+        """Whether the witness saw a host pause across the overrun's tick [start, end] [s,
+        monotonic] that accounts for the time it lost (:func:`pause_explains_overrun`)."""
+        pause = (self.host_pauses.overlapping(start, end, PAUSE_MARGIN_S)
+                 if self.host_pauses is not None else None)
+        return pause is not None and pause_explains_overrun(
+            start, end, self.clock.period_s, pause[1], PAUSE_MARGIN_S)
 
     def check_drive(self, name: str, device: Device, reply: dict[str, float] | None) -> None:
         """Raise (:meth:`device_failed`) when the drive's status word reports a fault, named

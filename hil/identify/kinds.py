@@ -99,7 +99,7 @@ RATE_WINDOW_S = 0.02
 def _rate(t: np.ndarray, y: np.ndarray, window_s: float = RATE_WINDOW_S) -> np.ndarray:
     """The slope of ``y`` over ``window_s`` [s] (at least one sample), which the timing
     jitter of single exchanges does not inflate."""
-    k = max(1, math.ceil(window_s / max(float(np.median(np.diff(t))), 1e-6)))
+    k = max(1, math.ceil(window_s / max(float(np.median(np.diff(t))), 1e-6) - 1e-9))
     dt = t[k:] - t[:-k]
     return (y[k:] - y[:-k]) / np.where(dt > 0.0, dt, np.inf)
 

@@ -244,7 +244,7 @@ class Scope:
         draws no swatch for a glyph without data). BokehJS rebuilds a legend's entries
         (their DOM and a canvas each) whenever anything its items reach changes, and an
         item of the streamed line reaches the streamed source: 10 rebuilds a second of
-        every chart's legend, a quarter of the page's work (benchmarks/bench_scope.py)."""
+        every chart's legend, a quarter of the page's work (benchmarks/bench_page.py)."""
         units = self.feed.units
         items, renderers = [], []
         chosen = [c for c in chosen if c in self.columns]
