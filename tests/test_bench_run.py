@@ -155,13 +155,14 @@ def test_the_30_s_run_exits_0_with_a_complete_tick_table(run30: Run) -> None:
 
 @pytest.mark.timeout(150)
 def test_at_most_a_thousandth_of_the_ticks_overrun_at_100_hz(run30: Run) -> None:
-    """Overruns the host explains (a pause the witness saw overlaps them) are reported apart;
+    """Overruns the host explains (a pause the witness saw overlaps them and lasted the time
+    they lost) are reported apart;
     the claim is about the others, the bench's own."""
     metrics = run30.metrics
     started = next(e for e in run30.events if e["kind"] == "started")
     split = classify_overruns(
         overrun_intervals(list(run30.ticks()["t"]), started["t0_monotonic"], 0.01),
-        run30.pauses)
+        run30.pauses, 0.01)
     why = {"split": split.describe(), "host_pauses": len(run30.pauses),
            "longest_pause_ms": max((p[1] for p in run30.pauses), default=0.0) * 1e3,
            "missed_cycles": metrics["missed_cycles"], "lateness_max_us": metrics["lateness_max_us"],

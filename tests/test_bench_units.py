@@ -12,10 +12,11 @@ from bench_fakes import LagDevice
 
 from drivers.contracts import Drive
 from hil.bench.exchange import BackgroundExchange, attempt
-from hil.bench.safety import OverrunStorm, close_all, make_safe, pause_explains_overrun
+from hil.bench.safety import OverrunStorm, close_all, make_safe
 from hil.config.bench import BenchSettings, check_settings
 from hil.config.loader import resolve
 from hil.errors import ConfigError, DeviceConnectionError
+from hil.realtime.witness import classify_overruns, pause_explains_overrun
 from hil.tick import SIM_ROW, ActuatorColumns, bench_fields, bench_row
 
 pytestmark = pytest.mark.unit
@@ -142,14 +143,19 @@ def test_overruns_the_host_explains_are_not_counted_towards_a_storm() -> None:
     assert plain.add(0.62, 0.63)
 
 
-def test_a_host_pause_explains_an_overrun_only_as_far_as_it_lasted() -> None:
-    # a tick of 10 ms that ran 50 ms (40 ms lost) across a 4 ms pause: not the host's
-    assert not pause_explains_overrun(0.35, 0.40, 0.01, 0.004, 0.005)
-    # across a pause of 36 ms (40 ms lost: within the pause and 5 ms): the host's; 34 ms: not
-    assert pause_explains_overrun(0.35, 0.40, 0.01, 0.036, 0.005)
-    assert not pause_explains_overrun(0.35, 0.40, 0.01, 0.034, 0.005)
-    # a tick just past its deadline lost nothing beyond its period: any pause across it
-    assert pause_explains_overrun(0.39, 0.4005, 0.01, 0.003, 0.005)
+def test_a_pause_explains_an_overrun_only_as_far_as_it_lasted() -> None:
+    """Each tick ran three periods (two deadlines skipped): it lost more than one period,
+    10 ms, which a pause of 4 ms does not account for, even across it; 9 ms does (within the
+    1 ms margin). A tick that skipped one deadline lost less than a period: any pause."""
+    intervals = [(100.02, 100.05)]
+    assert classify_overruns(intervals, [(100.03, 0.004)], 0.01, margin_s=0.001).host == ()
+    assert classify_overruns(intervals, [(100.03, 0.0095)], 0.01, margin_s=0.001).host == (
+        (100.02, 100.05),)
+    assert not pause_explains_overrun(100.02, 100.05, 0.01, 0.0085, 0.001)
+    assert pause_explains_overrun(100.02, 100.04, 0.01, 0.003, 0.001)
+    # the bench's 40 ms stall at 100 Hz (five periods): a 3-8 ms pause is not the host's
+    assert not pause_explains_overrun(0.0, 0.05, 0.01, 0.008, 0.005)
+    assert pause_explains_overrun(0.0, 0.05, 0.01, 0.026, 0.005)
 
 
 DEVICES = {"propeller": {"url": "emu://v90"}, "rudder": {"url": "emu://sm150"}}

@@ -68,11 +68,11 @@ def test_a_15_s_modbus_run_exits_0_complete_and_converging(config: str, tmp_path
     # spec's t3.5 before each and the device's turnaround, all paid by the emulated line): on
     # a loaded 2-core machine its p99 passes the tick now and then (the S7 config's own test
     # allows 0.5 %, measured 0.4 % beside this one's 1 %), and what the host explains (a pause
-    # the witness saw overlaps the overrun) is apart
+    # the witness saw overlaps the overrun and lasted what it lost) is apart
     started = next(e for e in read_events(out / "events.jsonl") if e["kind"] == "started")
     split = classify_overruns(
         overrun_intervals(list(data["t"]), started["t0_monotonic"], 1.0 / rate),
-        witness.pauses)
+        witness.pauses, 1.0 / rate)
     assert len(split.bench) <= 0.02 * metrics["ticks"], (split.describe(), metrics["overruns"])
 
 

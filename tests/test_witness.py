@@ -43,12 +43,12 @@ def test_overruns_are_the_hosts_only_where_a_pause_overlaps_them() -> None:
     t = [0.00, 0.01, 0.02, 0.05, 0.06, 0.09, 0.10]   # skips after 0.02 and 0.06
     intervals = overrun_intervals(t, 100.0, 0.01)
     assert intervals == [(100.02, 100.05), (100.06, 100.09)]
-    split = classify_overruns(intervals, [(100.03, 0.004)], margin_s=0.001)
+    split = classify_overruns(intervals, [(100.03, 0.01)], 0.01, margin_s=0.001)
     assert split.host == ((100.02, 100.05),) and split.bench == ((100.06, 100.09),)
     assert split.describe() == "2 overruns: 1 during a host pause, 1 not explained by the host"
-    assert classify_overruns(intervals, [(100.0905, 0.01)], margin_s=0.001).host == (
+    assert classify_overruns(intervals, [(100.0905, 0.01)], 0.01, margin_s=0.001).host == (
         (100.06, 100.09),)   # within the margin after the end
-    assert classify_overruns(intervals, [(100.095, 0.01)], margin_s=0.001).host == ()
+    assert classify_overruns(intervals, [(100.095, 0.01)], 0.01, margin_s=0.001).host == ()
 
 
 @pytest.mark.timeout(30)

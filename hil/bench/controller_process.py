@@ -62,7 +62,7 @@ from hil.bench.messages import (
     Ready,
     Stats,
 )
-from hil.bench.safety import OverrunStorm, close_all, make_safe, pause_explains_overrun
+from hil.bench.safety import OverrunStorm, close_all, make_safe
 from hil.data.rundir import RunStatus
 from hil.errors import (
     ControllerError,
@@ -82,7 +82,7 @@ from hil.realtime.clock import (
 )
 from hil.realtime.shm import RowRing, SeqlockBlock, WordBlock
 from hil.realtime.stall import Stall, StallWatch
-from hil.realtime.witness import HostPauses
+from hil.realtime.witness import HostPauses, pause_explains_overrun
 from hil.tick import STATE
 
 if TYPE_CHECKING:

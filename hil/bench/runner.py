@@ -271,7 +271,7 @@ def _host_pauses(outcome: Outcome, rows: np.ndarray, columns: tuple[str, ...],
     split = None
     if t0 is not None and rows.size:
         intervals = overrun_intervals(list(rows[:, columns.index("t")]), t0, 1.0 / rate_hz)
-        split = classify_overruns(intervals, during)
+        split = classify_overruns(intervals, during, 1.0 / rate_hz)
     longest = sorted(during, key=lambda pause: -pause[1])[:5]
     return {
         "threshold_s": PauseWitness().threshold_s,

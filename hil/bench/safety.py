@@ -4,7 +4,7 @@
 a servo to centre) -- each device tried even when another fails --, waits a bounded time
 for them to get there, and reports what each one reached. :class:`OverrunStorm` counts overruns
 in a sliding window, less those a pause of the host accounts for
-(:func:`pause_explains_overrun`).
+(:func:`hil.realtime.witness.pause_explains_overrun`).
 """
 
 from __future__ import annotations
@@ -117,16 +117,6 @@ def close_all(devices: Mapping[str, Device], events: EventFn) -> None:
             events("close_failed", device=name, error=str(err))
         else:
             events("device_closed", device=name)
-
-
-def pause_explains_overrun(start: float, end: float, period_s: float, pause_length_s: float,
-                           margin_s: float) -> bool:
-    """Whether a host pause of ``pause_length_s`` [s] that overlaps an overrun's tick
-    [``start``, ``end``] [s] accounts for the overrun: the time the tick lost beyond its
-    period (``end - start - period_s``) is at most the pause plus ``margin_s``. A short pause
-    of the host inside a long stall of the controller does not: in noisy minutes the witness
-    here sees ten pauses of 3-8 ms a second, and one fell across most 40 ms stalls."""
-    return end - start - period_s <= pause_length_s + margin_s
 
 
 class OverrunStorm:

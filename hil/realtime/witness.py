@@ -235,7 +235,8 @@ class PauseWitness:
 
 @dataclass(frozen=True)
 class Overruns:
-    """The overruns of a run split by cause: ``host`` overlap a host pause, ``bench`` do not;
+    """The overruns of a run split by cause: ``host`` a host pause explains
+    (:func:`pause_explains_overrun`), ``bench`` none does;
     each is the (start, end) [monotonic s] of the tick that ran past its next deadline."""
 
     host: tuple[tuple[float, float], ...]
@@ -254,16 +255,30 @@ def overrun_intervals(t: Sequence[float], t0_monotonic: float,
             if b - a > 1.5 * period_s]
 
 
+def pause_explains_overrun(start: float, end: float, period_s: float, pause_length_s: float,
+                           margin_s: float) -> bool:
+    """Whether a host pause of ``pause_length_s`` [s] that overlaps an overrun's tick
+    accounts for the overrun. The tick is due at ``start`` and the next one at ``end`` [s]:
+    it ran (1 + missed) periods and so lost more than (missed - 1) periods past its deadline;
+    the pause explains it when it lasted at least that, less ``margin_s``. A short pause of
+    the host inside a long stall of the controller does not: in noisy minutes the witness
+    here sees ten pauses of 3-8 ms a second, and one fell across most 40 ms stalls."""
+    return end - start - 2.0 * period_s <= pause_length_s + margin_s
+
+
 def classify_overruns(intervals: Iterable[tuple[float, float]],
-                      pauses: Iterable[tuple[float, float]],
+                      pauses: Iterable[tuple[float, float]], period_s: float,
                       margin_s: float = 0.002) -> Overruns:
     """An overrun in [start, end] is the host's when a pause overlaps [start - margin,
-    end + margin]; the others are the bench's."""
+    end + margin] and accounts for it (:func:`pause_explains_overrun`); the others are the
+    bench's."""
     spans = sorted(pauses)
     host, bench = [], []
     for start, end in intervals:
         lo, hi = start - margin_s, end + margin_s
-        if any(p < hi and p + length > lo for p, length in spans):
+        if any(p < hi and p + length > lo
+               and pause_explains_overrun(start, end, period_s, length, margin_s)
+               for p, length in spans):
             host.append((start, end))
         else:
             bench.append((start, end))
