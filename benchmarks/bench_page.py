@@ -1,10 +1,11 @@
 """The live scope's page alone: its cost in the browser, without a bench beside it.
 
-A synthetic feed (:class:`hil.web.feed.Feed` of the shipped ``v90_sm150.yaml``, every column a
-sine of the wall clock at ``--rate`` rows a second) is served by the scope's own server on
-127.0.0.1 and drawn by a headless Chromium, as ``hil run --web`` serves and draws a run; no
-bench, devices or emulators take CPU, so the figures are the page's and change little from one
-run to the next (``benchmarks/bench_scope.py`` measures the page beside a bench run).
+Synthetic rows of the shipped ``v90_sm150.yaml``'s layout (every column a sine of the wall
+clock, ``--rate`` rows a second) are shared as a bench run shares them (a row ring in shared
+memory named by the run directory's ``started`` event), read by the scope's own feed and
+server on 127.0.0.1 and drawn by a headless Chromium, as ``hil run --web`` serves and draws a
+run; no bench, devices or emulators take CPU, so the figures are the page's and change little
+from one run to the next (``benchmarks/bench_scope.py`` measures the page beside a bench run).
 
 Prints per round: the renderer main thread's work per update [ms] (DevTools' Performance
 metrics: all its tasks over the updates painted), its busy share [%] (all tasks, and of them
@@ -19,11 +20,14 @@ functions with the most samples, by self time.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import statistics
 import sys
 import tempfile
+import threading
 import time
+from array import array
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -36,7 +40,10 @@ sys.path.insert(0, str(ROOT / "tests"))
 from bench_scope import BUSY, LISTEN, PAINTED, _every_tick_lags, _renderer_times  # noqa: E402
 from web_browser import chromium, open_page  # noqa: E402
 
+from hil.bench.layout import WORDS, row_layout  # noqa: E402
 from hil.config.loader import Config, load_config  # noqa: E402
+from hil.data.rundir import EVENTS_FILE  # noqa: E402
+from hil.realtime.shm import RowRing, WordBlock  # noqa: E402
 from hil.web.access import access  # noqa: E402
 from hil.web.feed import Feed  # noqa: E402
 from hil.web.server import ScopeServer  # noqa: E402
@@ -46,28 +53,48 @@ SETTLE_S = 2.0
 """Seconds the page runs before the measurement starts (its first load done)."""
 
 
-class SyntheticFeed(Feed):
-    """A feed whose rows are made from the wall clock when polled: row k at ``k / rate`` s
-    after the start, every column a sine of its own phase (``t`` and ``tick`` exact)."""
+class SyntheticRun:
+    """What a bench run shares with its scope, without the bench: a row ring and a words
+    block in shared memory, and a run directory whose ``started`` event names them (as
+    :mod:`hil.bench.supervisor` writes it), filled by a thread at ``rate_hz`` rows a second
+    from the wall clock (row k at ``k / rate_hz`` s after :attr:`wall_t0`, every column a
+    sine of its own phase, ``t`` and ``tick`` exact) and drained as the supervisor drains
+    it. The scope reads it through the real :class:`~hil.web.feed.Feed`."""
 
     def __init__(self, run_dir: Path, config: Config, rate_hz: float) -> None:
-        super().__init__(run_dir, config)
-        self.rate_hz, self.wall_t0, self.made = rate_hz, time.time(), 0
-        self.state.rate_hz, self.state.status = rate_hz, "running"
-        self._phase = np.arange(len(self.columns)) * 0.37
+        self.names = row_layout(config).names
+        self.rate_hz = rate_hz
+        self.ring = RowRing.create(len(self.names), int(4 * rate_hz) + 64)
+        self.words = WordBlock.create(WORDS)
+        started = {"kind": "started", "tick": 0, "t": 0.0, "rate_hz": rate_hz,
+                   "duration_s": 3600.0, "shm": ["-", "-", self.words.name, self.ring.name],
+                   "ring": {"name": self.ring.name, "width": len(self.names),
+                            "capacity": self.ring.capacity}}
+        (run_dir / EVENTS_FILE).write_text(json.dumps(started) + "\n")
+        self.wall_t0 = time.time()
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._fill, daemon=True)
+        self._thread.start()
 
-    def poll(self) -> None:
-        """The rows due since the last poll."""
-        self._polled_at = time.monotonic()
-        due = int((time.time() - self.wall_t0) * self.rate_hz) - self.made
-        if due > 0:
-            k = np.arange(self.made, self.made + due)
-            t = k / self.rate_hz
-            rows = 3.0 * np.sin(0.5 * t[:, None] + self._phase[None, :])
-            rows[:, self._i_t], rows[:, self._i_tick] = t, k
-            self._append(rows)
-            self.made += due
-        self._update_state()
+    def _fill(self) -> None:
+        phase = np.arange(len(self.names)) * 0.37
+        i_t, i_tick = self.names.index("t"), self.names.index("tick")
+        made = 0
+        while not self._done.wait(0.5 / self.rate_hz):
+            due = int((time.time() - self.wall_t0) * self.rate_hz)
+            for k in range(made, due):
+                t = k / self.rate_hz
+                row = array("d", 3.0 * np.sin(0.5 * t + phase))
+                row[i_t], row[i_tick] = t, k
+                self.ring.push(row)
+            made = max(made, due)
+            self.ring.drain()
+
+    def close(self) -> None:
+        self._done.set()
+        self._thread.join()
+        self.ring.close()
+        self.words.close()
 
 
 def _profile(driver: Any, seconds: float, top: int = 15) -> list[tuple[float, str]]:
@@ -87,8 +114,10 @@ def _profile(driver: Any, seconds: float, top: int = 15) -> list[tuple[float, st
 
 def one_round(tmp: Path, rate_hz: float, duration_s: float, profile: bool) -> dict[str, Any]:
     """Serve the synthetic feed, draw it for ``duration_s`` after :data:`SETTLE_S`, measure."""
-    feed = SyntheticFeed(tmp, load_config(CONFIG), rate_hz)
-    with ScopeServer(feed, access(None, 0, None)).start() as server, \
+    config = load_config(CONFIG)
+    run = SyntheticRun(tmp, config, rate_hz)
+    feed = Feed(tmp, config)
+    with contextlib.closing(run), ScopeServer(feed, access(None, 0, None)).start() as server, \
             chromium(tmp / "profile") as driver:
         open_page(driver, server.url)
         if not driver.execute_script(LISTEN):
@@ -108,7 +137,7 @@ def one_round(tmp: Path, rate_hz: float, duration_s: float, profile: bool) -> di
         "busy_percent": {key.removesuffix("Duration").lower():
                          round(100.0 * (after[key] - before[key]) / span, 1) for key in BUSY}}
     for name, at in (("row_to_paint_ms", 1), ("row_to_page_data_ms", 2)):
-        ms = 1000.0 * np.array(_every_tick_lags(painted, feed.wall_t0, rate_hz, np.inf, at))
+        ms = 1000.0 * np.array(_every_tick_lags(painted, run.wall_t0, rate_hz, np.inf, at))
         out[name] = [round(float(np.percentile(ms, q)), 1) for q in (50, 95)]
     if top:
         out["profile_self_percent"] = top

@@ -5,7 +5,6 @@ machine (the same venv, the same install, the same test command)."""
 from __future__ import annotations
 
 import re
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -37,16 +36,12 @@ def test_the_two_commands_make_two_environments() -> None:
 
 
 def test_ci_runs_the_readmes_test_command_in_its_environment() -> None:
-    """.ci/run reads the README's test command from README.md, word for word, and runs it in
-    its own shell (the venv it activates stays active), then lints in that environment."""
+    """.ci/run runs the README's test command word for word, once, in its own shell (the venv
+    it activates stays active), then lints in that environment."""
     _, tests = quick_start()
-    ci = ROOT / ".ci" / "run"
-    lines = ci.read_text(encoding="utf-8").splitlines()
-    start = lines.index("readme_test_command() {")
-    function = "\n".join(lines[start:lines.index("}", start) + 1])
-    read = subprocess.run(["bash", "-c", f"{function}\nreadme_test_command"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=10, check=True).stdout
-    assert read == tests + "\n"
-    assert lines.count('eval "$test_command"') == 1
-    after = lines[lines.index('eval "$test_command"') + 1:]
+    lines = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    run = f"{tests} || exit 1"   # any failing step of the chain fails CI
+    assert lines.count(run) == 1 and sum(tests in line for line in lines) == 1
+    after = lines[lines.index(run) + 1:]
     assert after[:2] == ["ruff check .", "mypy"]
+    assert not any("tools/test.py" in line for line in after)

@@ -117,6 +117,11 @@ def test_the_feed_follows_the_rows_the_overruns_and_the_events_as_they_grow(
         assert rows[:, names.index("tick")].tolist() == [44, 48] and cursor == 50
         rows, cursor = feed.rows_since(49, every=4)
         assert rows.shape[0] == 0 and cursor == 50
+        # a session's last update while the server stops: after close, a poll reads nothing
+        ring.push(array("d", [0.0] * width))
+        feed.close()
+        feed.poll()
+        assert feed.count == 50
     finally:
         feed.close()
 

@@ -99,7 +99,8 @@ RATE_WINDOW_S = 0.02
 def _rate(t: np.ndarray, y: np.ndarray, window_s: float = RATE_WINDOW_S) -> np.ndarray:
     """The slope of ``y`` over ``window_s`` [s] (at least one sample), which the timing
     jitter of single exchanges does not inflate."""
-    k = max(1, math.ceil(window_s / max(float(np.median(np.diff(t))), 1e-6) - 1e-9))
+    steps = window_s / max(float(np.median(np.diff(t))), 1e-6)
+    k = max(1, math.ceil(steps - 1e-9))   # a whole number of steps, whatever its rounding
     dt = t[k:] - t[:-k]
     return (y[k:] - y[:-k]) / np.where(dt > 0.0, dt, np.inf)
 
@@ -160,13 +161,15 @@ def _drive_guess(t: np.ndarray, sp: np.ndarray, y: np.ndarray) -> list[float]:
     slope over a window the noise does not inflate (:data:`RATE_NOISE`). With the fixed
     0.5 rad/s and 20 ms, 1 rad/s of noise hid every step's rest and doubled the acceleration,
     and the fit ended in another minimum."""
+    def steepest(window_s: float = RATE_WINDOW_S) -> float:
+        return float(np.percentile(np.abs(_rate(t, y, window_s)), 99.0))
+
     sigma = noise_std(y)
-    accel = float(np.percentile(np.abs(_rate(t, y)), 99.0))
+    accel = steepest()
     if sigma > 0.0 and accel > 0.0:
         window = math.sqrt(2.0) * sigma / (RATE_NOISE * accel)
         if window > RATE_WINDOW_S:
-            window = min(window, LONGEST_RATE_WINDOW_S)
-            accel = float(np.percentile(np.abs(_rate(t, y, window)), 99.0))
+            accel = steepest(min(window, LONGEST_RATE_WINDOW_S))
     noise = max(0.5, NOISE_SIGMAS * sigma)
     return [_first_motion_lag(t, sp, y, noise), 0.05, max(accel, 1.0)]
 

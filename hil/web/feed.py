@@ -274,10 +274,12 @@ class Feed:
         return xs, ys
 
     def close(self) -> None:
-        """Unmap the run's shared memory."""
+        """Unmap the run's shared memory; a poll after it (a session's last update while the
+        server stops) reads no more rows."""
         for block in (self._ring, self._words):
             if block is not None:
                 block.close()
+        self._ring = self._words = None
 
 
 def labels(columns: Sequence[str], units: Mapping[str, str]) -> list[tuple[str, str]]:
