@@ -11,7 +11,7 @@ import subprocess
 import sys
 import urllib.request
 from array import array
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import pytest
@@ -24,7 +24,7 @@ from hil.errors import ConfigError
 from hil.realtime.shm import RowRing, WordBlock
 from hil.web.access import access, is_loopback
 from hil.web.feed import Feed
-from hil.web.page import SHOWN_RATE_HZ, Scope
+from hil.web.page import PATH_EVERY, PATH_RATE_HZ, SHOWN_RATE_HZ, Scope
 from hil.web.ring import RingPeek
 
 pytestmark = pytest.mark.transport
@@ -72,6 +72,23 @@ def bench_blocks() -> Iterator[tuple[RowRing, WordBlock, int]]:
     width = len(row_layout(load_config(CONFIG)))
     with RowRing.create(width, 256) as ring, WordBlock.create(WORDS) as words:
         yield ring, words, width
+
+
+def _push_ticks(ring: RowRing, feed: Feed, names: Sequence[str], ticks: range, rate_hz: float,
+                fill: Callable[[array[float], int], None]) -> None:
+    """Push the rows of ``ticks`` (``tick``, ``t`` and what ``fill`` sets, the rest 0) and
+    take them in, draining the ring and polling the feed every 100 rows as the supervisor and
+    the server do."""
+    for k in ticks:
+        row = array("d", [0.0] * len(names))
+        row[names.index("tick")], row[names.index("t")] = k, k / rate_hz
+        fill(row, k)
+        ring.push(row)
+        if k % 100 == 99:
+            ring.drain()
+            feed.poll()
+    ring.drain()
+    feed.poll()
 
 
 def test_the_feed_follows_the_rows_the_overruns_and_the_events_as_they_grow(
@@ -136,12 +153,9 @@ def test_a_500_hz_run_s_charts_get_every_fifth_tick_and_its_status_every_tick(
     feed = Feed(_run_dir(tmp_path, ring, words, width, rate_hz=500.0), config)
 
     def push(first: int, last: int) -> None:
-        for k in range(first, last):
-            row = array("d", [0.0] * width)
-            row[names.index("tick")], row[names.index("t")] = k, k / 500
-            row[names.index("lateness_us")] = 900.0 if k == 7 else 10.0
-            ring.push(row)
-        feed.poll()
+        _push_ticks(ring, feed, names, range(first, last), 500.0,
+                    lambda row, k: row.__setitem__(names.index("lateness_us"),
+                                                   900.0 if k == 7 else 10.0))
 
     try:
         push(0, 200)
@@ -159,6 +173,54 @@ def test_a_500_hz_run_s_charts_get_every_fifth_tick_and_its_status_every_tick(
         scope.update()
         shown = [round(t * 500) for t in scope.source.data["t"]]
         assert shown == list(range(0, 240, 5))
+    finally:
+        feed.close()
+
+
+def test_the_path_is_sent_every_few_updates_from_a_source_of_its_own(
+        tmp_path: Path, bench_blocks: tuple[RowRing, WordBlock, int]) -> None:
+    """The trail gets every n-th tick (PATH_RATE_HZ) of the chosen span, every PATH_EVERY
+    updates; the marker is the newest row; no renderer of the path reaches the charts' rows
+    (the browser would redraw the path at every update)."""
+    ring, words, width = bench_blocks
+    config = load_config(CONFIG, ["controller.rate_hz=500"])
+    names = row_layout(config).names
+    feed = Feed(_run_dir(tmp_path, ring, words, width, rate_hz=500.0), config)
+
+    def at(row: array[float], k: int) -> None:
+        row[names.index("x")], row[names.index("y")] = float(k), -2.0 * k
+
+    def push(first: int, last: int) -> None:
+        _push_ticks(ring, feed, names, range(first, last), 500.0, at)
+
+    try:
+        push(0, 20_000)   # 40 s of run: the trail holds the span's last 30 s
+        doc = Document()
+        scope = Scope(doc, feed, access(None, None, None))
+        every = round(500 / PATH_RATE_HZ)
+        assert scope.path_every == every == 50
+        trail, vehicle = doc.get_model_by_name("trail"), doc.get_model_by_name("vehicle")
+        assert list(trail.data["x"]) == list(range(5_000, 20_000, every))
+        assert list(trail.data["y"]) == [-2.0 * k for k in range(5_000, 20_000, every)]
+        assert (list(vehicle.data["x"]), list(vehicle.data["y"])) == ([19_999.0], [-39_998.0])
+        path = doc.get_model_by_name("path")
+        assert scope.source not in {r.data_source for r in path.renderers}
+        assert PATH_EVERY > 1
+        shown = (trail.data["x"][-1], vehicle.data["x"][0])
+        for update in range(1, 2 * PATH_EVERY + 1):
+            newest = 20_000 + 30 * update - 1
+            push(newest - 29, newest + 1)
+            scope.update()
+            if update % PATH_EVERY == 0:   # the path's update: its trail and marker move on
+                shown = (float(newest - newest % every), float(newest))
+            assert (trail.data["x"][-1], vehicle.data["x"][0]) == shown
+        assert len(trail.data["x"]) == 30 * 500 // every   # the span's rollover
+        doc.get_model_by_name("span").value = "10"
+        count = newest + 1   # the ticks seen: the last 10 s, every n-th
+        assert list(trail.data["x"]) == [k for k in range(count - 10 * 500, count)
+                                         if k % every == 0]
+        doc.get_model_by_name("span").value = "60"   # longer than the run: all of it, once
+        assert list(trail.data["x"]) == list(range(0, count, every))
     finally:
         feed.close()
 

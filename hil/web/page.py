@@ -5,9 +5,11 @@ they come, the time remaining, and a Stop button when the page holds the run's t
 
 Every session streams the feed's new rows into one ``ColumnDataSource`` of every column
 (``ColumnDataSource.stream``, its rollover the chosen span: the browser holds and draws no more
-than the charts show) ten times a second, at most :data:`SHOWN_RATE_HZ` rows a second of run.
-Models the tests read carry a ``name``: ``ticks``, ``chart0`` ..., ``chooser0`` ..., ``span``,
-``path``, ``status``, ``devices``, ``events``, ``stop``.
+than the charts show) ten times a second, at most :data:`SHOWN_RATE_HZ` rows a second of run;
+the path's trail (the same span) has a source of its own, sent less often and less densely
+(:data:`PATH_EVERY`, :data:`PATH_RATE_HZ`). Models the tests read carry a ``name``: ``ticks``,
+``chart0`` ..., ``chooser0`` ..., ``span``, ``path``, ``trail``, ``vehicle``, ``status``,
+``devices``, ``events``, ``stop``.
 """
 
 from __future__ import annotations
@@ -46,6 +48,15 @@ SHOWN_RATE_HZ = 100.0
 (n = rate / this, rounded up; 5 at 500 Hz, 10 at 1 kHz). A browser on the bench's machine that
 drew every tick of a 500 Hz run took the CPU time the emulated devices needed (54 overruns in
 2175 ticks, benchmarks/bench_scope.py); the status line keeps the worst lateness of every tick."""
+
+PATH_RATE_HZ = 10.0
+"""The most points a second of run the path's trail is sent (a vehicle at 2 m/s moves 0.2 m
+between two)."""
+
+PATH_EVERY = 2
+"""The path (its trail and the vehicle's marker) is sent every this many updates (5 a second).
+Each figure the browser redraws costs about the same whatever its number of points: drawn at
+every update, the path was a fifth of the page's work (benchmarks/bench_page.py)."""
 
 EVENTS_SHOWN = 40
 """Events listed on the page (the newest first)."""
@@ -167,7 +178,7 @@ class Scope:
         self.columns = feed.columns
         self.shown: dict[int, list[str]] = {}
         """The columns each chart draws (by the chart's id)."""
-        self.base = ["t", "x", "y", LATENESS, *(device_latency_column(d) for d in feed.devices)]
+        self.base = ["t", LATENESS, *(device_latency_column(d) for d in feed.devices)]
         self.streamed: list[str] = []
         """The columns the browser holds: those the charts draw, the path's, the timing's
         (a column chosen later is loaded with its history)."""
@@ -177,6 +188,11 @@ class Scope:
         """The charts show every n-th tick (:data:`SHOWN_RATE_HZ`)."""
         self.rollover = 0
         self.cursor = 0
+        self.path_every = max(1, math.ceil(self.rate / PATH_RATE_HZ - 1e-9))
+        """The path's trail shows every n-th tick (:data:`PATH_RATE_HZ`)."""
+        self.path_cursor = 0
+        self.trail = ColumnDataSource({"x": [], "y": []}, name="trail")
+        self.vehicle = ColumnDataSource({"x": [], "y": []}, name="vehicle")
         self.events_cursor = 0
         self.event_lines: list[str] = []
         self.updates = 0
@@ -213,8 +229,7 @@ class Scope:
                       x_axis_label="y [m]", y_axis_label="x [m]")
         ref_x, ref_y = feed.reference_path()
         path.line(ref_y, ref_x, line_dash="dashed", color="black")
-        path.line("y", "x", source=self.source, color=Category10_10[0], line_width=2)
-        self.vehicle = ColumnDataSource({"x": [], "y": []}, name="vehicle")
+        path.line("y", "x", source=self.trail, color=Category10_10[0], line_width=2)
         path.scatter("y", "x", source=self.vehicle, size=10, color="red")
         self.devices = Div(name="devices", text=devices_html(feed.state.devices))
         self.events = Div(name="events", text="", height=260, width=520,
@@ -278,6 +293,10 @@ class Scope:
         rows, self.cursor = self.feed.rows_since(
             self.feed.count - self.rollover * self.every, self.every)
         self.source.data = self._columns(rows)
+        self.trail_rollover = max(10, int(span_s * self.rate / self.path_every))
+        self.path_cursor = max(0, self.feed.count - self.trail_rollover * self.path_every)
+        self.trail.data = {"x": [], "y": []}
+        self._path()
 
     def _columns(self, rows: Any) -> dict[str, Any]:
         index = self.columns.index
@@ -294,17 +313,29 @@ class Scope:
             self.stop.label = "stopping: actuators safe first"
 
     def update(self) -> None:
-        """Send the browser the rows and the vehicle's position since the last update (every
-        :data:`UPDATE_MS`), and the text panels every :data:`TEXT_EVERY` updates."""
+        """Send the browser the rows since the last update (every :data:`UPDATE_MS`), the
+        path every :data:`PATH_EVERY` updates and the text panels every :data:`TEXT_EVERY`."""
         self.feed.refresh()
         rows, self.cursor = self.feed.rows_since(self.cursor, self.every)
         if rows.shape[0]:
             self.source.stream(self._columns(rows), rollover=self.rollover)
-            i_x, i_y = self.columns.index("x"), self.columns.index("y")
-            self.vehicle.data = {"x": [rows[-1, i_x]], "y": [rows[-1, i_y]]}
         self.updates += 1
+        if self.updates % PATH_EVERY == 0:
+            self._path()
         if self.updates % TEXT_EVERY == 0:
             self._text()
+
+    def _path(self) -> None:
+        """Send the trail's new points and move the vehicle's marker to the newest row."""
+        if self.path_cursor >= self.feed.count:
+            return
+        i_x, i_y = self.columns.index("x"), self.columns.index("y")
+        rows, self.path_cursor = self.feed.rows_since(self.path_cursor, self.path_every)
+        if rows.shape[0]:
+            self.trail.stream({"x": rows[:, i_x], "y": rows[:, i_y]},
+                              rollover=self.trail_rollover)
+        latest, _ = self.feed.rows_since(self.feed.count - 1)
+        self.vehicle.data = {"x": [latest[-1, i_x]], "y": [latest[-1, i_y]]}
 
     def _text(self) -> None:
         feed = self.feed
