@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from drivers.models.servo import RAD_PER_COUNT
 from drivers.models.v90 import RATED_SPEED_RAD_S
 from hil.errors import ConfigError
 from hil.identify import drive, servo
@@ -106,10 +107,9 @@ def _rate(t: np.ndarray, y: np.ndarray, window_s: float = RATE_WINDOW_S) -> np.n
 
 
 def _servo_guess(t: np.ndarray, sp: np.ndarray, y: np.ndarray) -> list[float]:
-    count = 2.0 * math.pi / 4096
     speed = float(np.max(np.abs(_rate(t, y))))
-    return [_first_motion_lag(t, sp, y, 1.5 * count), max(speed, 0.1), 20.0 * max(speed, 0.1),
-            20.0, dead_band(sp, y, count), 0.0]
+    return [_first_motion_lag(t, sp, y, 1.5 * RAD_PER_COUNT), max(speed, 0.1),
+            20.0 * max(speed, 0.1), 20.0, dead_band(sp, y, RAD_PER_COUNT), 0.0]
 
 
 def dead_band(sp: np.ndarray, y: np.ndarray, resolution: float) -> float:
@@ -138,11 +138,10 @@ def dead_band(sp: np.ndarray, y: np.ndarray, resolution: float) -> float:
 
 
 def _servo_emulator(values: Mapping[str, float], config: Mapping[str, Any]) -> dict[str, Any]:
-    count = 2.0 * math.pi / 4096
     return {"dead_time_s": values["dead_time_s"], "slew_rate_rad_s": values["max_speed_rad_s"],
             "acceleration_rad_s2": values["acceleration_rad_s2"],
             "position_gain_1_s": values["position_gain_1_s"],
-            "deadband_counts": int(round(values["dead_band_rad"] / count)),
+            "deadband_counts": int(round(values["dead_band_rad"] / RAD_PER_COUNT)),
             "backlash_rad": values["backlash_rad"]}
 
 
@@ -189,7 +188,7 @@ SERVO = ModelKind(
         Parameter("acceleration_rad_s2", "rad/s^2", 0.1, 1e5, "acceleration limit"),
         Parameter("position_gain_1_s", "1/s", 0.0, 1e3, "position loop gain"),
         Parameter("dead_band_rad", "rad", 0.0, 0.2, "error a shaft at rest does not correct",
-                  fitted=False, step=2.0 * math.pi / 4096),
+                  fitted=False, step=RAD_PER_COUNT),
         Parameter("backlash_rad", "rad", 0.0, 0.2, "play between motor and shaft")),
     servo.simulate, _servo_guess, _servo_emulator, ("dead_time_s", "acceleration_rad_s2"))
 """The SM150's model (:mod:`hil.identify.servo`)."""
