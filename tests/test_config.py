@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -92,6 +93,38 @@ def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     assert str(missing) in line and "No such file" in line
 
 
+@pytest.mark.parametrize(("content", "expected"), [
+    (None, "must be a readable YAML file, got 'No such file or directory'"),
+    ("a directory", "must be a readable YAML file, got 'Is a directory'"),
+    (b"duration_s: 5\nname: \xe9t\xe9\n", "must be a readable YAML file, got \"'utf-8' codec "
+     "can't decode byte 0xe9 in position 20: invalid continuation byte\""),
+    (b"duration_s: [1, 2\nname: x\n",
+     "must be valid YAML (expected ',' or ']', but got ':' at line 2, column 5)"),
+    (b"scenario:\n\tduration_s: 5\n",
+     "must be valid YAML (found character '\\t' that cannot start any token at line 2, column 1)"),
+    (b"duration_s: 5\nduration_s: 6\n", "must be valid YAML (duplicate key 'duration_s' at line "
+     "2, column 1)"),
+    (b"\nduration_s: 5\nname: a\x07b\n", "must be valid YAML (unacceptable character #x0007 "
+     "at line 3, column 8)"),
+    (b"- duration_s\n- 5\n", "must be a mapping of sections, got 'list'"),
+    (b"5\n", "must be a mapping of sections, got 'int'"),
+    (b"# duration_s: 5\n", "must be a mapping of sections (the file holds none: it is empty or "
+     "only comments)"),
+])
+def test_an_unreadable_or_malformed_file_is_one_sentence_naming_it(
+        tmp_path: Path, content: bytes | str | None, expected: str) -> None:
+    """read_yaml's sentence, whole: the file, what it must be, and where YAML found the
+    problem (lines and columns counted from 1)."""
+    path = tmp_path / "bench.yaml"
+    if content == "a directory":
+        path.mkdir()
+    elif isinstance(content, bytes):
+        path.write_bytes(content)
+    with pytest.raises(ConfigError) as caught:
+        config_module.read_yaml(path)
+    assert str(caught.value) == f"{path}: the document {expected}"
+
+
 def test_duplicate_key_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     line = check_fails(capsys, str(write(tmp_path, "duration_s: 5\nduration_s: 6\n")))
     assert "duplicate key 'duration_s'" in line and "line 2" in line
@@ -178,13 +211,22 @@ def test_later_set_wins_and_indexes_lists(tmp_path: Path) -> None:
 
 def test_resolved_config_round_trips(tmp_path: Path) -> None:
     source = write(tmp_path, "plant:\n  initial: {x: 3}\ndevices:\n  rudder:\n"
-                   "    url: emu://sm150\n    emulator: {id: 3}\n    limits: {angle_rad: 0.5}\n")
+                   "    url: emu://sm150\n    emulator: {id: 3}\n    limits: {angle_rad: 0.5}\n"
+                   "faults:\n- {target: plant, kind: nonfinite, tick: 9}\n"
+                   "record: {point_table_hz: 5}\n")
     config = load_config(source, ["limits.tau_r_max=300"])
     text = to_yaml(config)
     again = load_config(write(tmp_path, text, "resolved.yaml"))
     assert again.scenario == config.scenario
     assert again.devices == config.devices
+    assert [(d.name, d.url) for d in config.devices.values()] == [("rudder", "emu://sm150")]
     assert again.bench == config.bench
+    assert again.faults == config.faults == [{"target": "plant", "kind": "nonfinite", "tick": 9}]
+    assert again.sections == config.sections and config.sections["record"].point_table_hz == 5
+    top = [line.split(":")[0] for line in text.splitlines()[1:] if line[:1].isalpha()]
+    assert top == ["name", "plant", "path", "controller", "limits", "duration_s", "metrics",
+                   "bench", "actuators", "devices", "record", "faults"]   # as documented
+    assert "\nlimits: {tau_u_min: 0.0, tau_u_max: 500.0, " in text   # a leaf mapping on a line
     assert again.scenario.limits.tau_r_max == 300.0
     data = yaml.safe_load(text)
     assert data["plant"]["vehicle"]["m"] == 185.0  # defaults are written out
@@ -267,6 +309,50 @@ class _Telemetry:
     retries: int | None = dataclasses.field(default=None, metadata={"min": 0})
 
 
+@pytest.mark.parametrize(("spec", "built"), [
+    ((__name__, "_Telemetry"), _Telemetry(port=9100)),     # imported when a config is loaded
+    (("no_such_module_of_hil", "Telemetry"), {"port": 9100}),   # not there yet: as given
+    ((__name__, "NoSuchClass"), {"port": 9100}),
+    (None, {"port": 9100}),
+])
+def test_a_section_named_by_module_and_class_is_imported_when_a_config_is_loaded(
+        monkeypatch: pytest.MonkeyPatch, spec: tuple[str, str] | None, built: object) -> None:
+    monkeypatch.setitem(config_module.SECTIONS, "telemetry", None)   # restored afterwards
+    if spec is not None:
+        config_module.register_section("telemetry", spec)
+    assert resolve({"telemetry": {"port": 9100}}).sections["telemetry"] == built
+    if not isinstance(built, dict):
+        return
+    assert resolve({"telemetry": None}).sections["telemetry"] == {}
+    with pytest.raises(ConfigError) as caught:
+        resolve({"telemetry": 3})
+    assert str(caught.value) == "'telemetry' must be a mapping, got 3"
+
+
+@pytest.mark.parametrize(("data", "message"), [
+    ({"devices": [1]}, "'devices' must be a mapping of device names to {url: ..., options}, "
+     "got [1]"),
+    ({"devices": {"rudder": "emu://sm150"}}, "'devices.rudder' must be a mapping with at least "
+     "a 'url', got 'emu://sm150'"),
+    ({"devices": {"rudder": {"url": "  "}}}, "'devices.rudder.url' must be a device URL string "
+     "(s7://..., /dev/tty..., emu://MODEL), got '  '"),
+    ({"devices": {"rudder": {"url": 7}}}, "'devices.rudder.url' must be a device URL string "
+     "(s7://..., /dev/tty..., emu://MODEL), got 7"),
+    ({"faults": {"at": 1}}, "'faults' must be a list, got {'at': 1}"),
+    ({"duration_s": math.nan}, "'duration_s' must be a finite number, got nan"),
+    ({"plant": {"initial": {"u0": math.inf}}}, "'plant.initial.u0' must be a finite number, "
+     "got inf"),
+    ({"nosuch": 1}, "'nosuch' must be one of the sections name, plant, path, controller, "
+     "limits, duration_s, metrics, bench, actuators, devices, faults, campaign, record, got "
+     "'nosuch'"),
+])
+def test_a_misshapen_section_is_one_sentence_naming_its_key(
+        data: dict[str, object], message: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        resolve(data)
+    assert str(caught.value) == message
+
+
 def test_a_registered_section_is_built_and_validated(tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(config_module.SECTIONS, "telemetry", _Telemetry)
@@ -281,5 +367,8 @@ def test_a_registered_section_is_built_and_validated(tmp_path: Path,
         load_config(write(tmp_path, "telemetry: {retries: 1.5}\n"))
     assert load_config(write(tmp_path, "telemetry: {retries: null}\n")).sections[
         "telemetry"].retries is None
-    with pytest.raises(ValueError, match="taken"):
-        config_module.register_section("devices", _Telemetry)
+    for taken in ("devices", "plant", "duration_s"):   # the module's own, the scenario's
+        with pytest.raises(ValueError, match=f"section '{taken}' is already taken"):
+            config_module.register_section(taken, _Telemetry)
+    assert config_module.flag_name("duration_s") == "--duration"
+    assert config_module.flag_name("plant.initial.x") == "--set plant.initial.x"

@@ -47,7 +47,8 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
          "tests/test_s7_tags.py", "tests/test_s7_encoding.py"]),
     "config": (
         ["hil/config/schema.py", "hil/config/loader.py"],
-        ["tests/test_config.py", "tests/test_config_tree.py"]),
+        ["tests/test_config.py", "tests/test_config_tree.py", "tests/test_cli_paths.py",
+         "tests/test_vehicles.py", "tests/test_identify_profile.py"]),
     "identify": (
         ["hil/identify/fit.py", "hil/identify/kinds.py", "hil/identify/servo.py",
          "hil/identify/drive.py", "hil/identify/signals.py"],

@@ -160,8 +160,13 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = err.problem or err.context or "a syntax error"
         raise ConfigError("", f"valid YAML ({problem}{where})", None, file) from None
+    except yaml.reader.ReaderError as err:   # a character YAML does not allow
+        line = text.count("\n", 0, err.position) + 1
+        column = err.position - (text.rfind("\n", 0, err.position) + 1) + 1
+        raise ConfigError("", f"valid YAML (unacceptable character #x{err.character:04x} at "
+                          f"line {line}, column {column})", None, file) from None
     except yaml.YAMLError as err:
-        raise ConfigError("", f"valid YAML ({err})", None, file) from None
+        raise ConfigError("", f"valid YAML ({' '.join(str(err).split())})", None, file) from None
     if data is None:
         raise ConfigError("", "a mapping of sections (the file holds none: it is empty or only "
                           "comments)", None, file)
