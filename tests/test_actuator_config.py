@@ -127,6 +127,38 @@ def test_the_paper_s_mapping_is_the_default_set_and_its_data_round_trips() -> No
     assert all(math.isfinite(a.setpoint_max) for a in actuator_set(again))
 
 
+def test_the_paper_s_actuators_take_their_bounds_from_their_devices() -> None:
+    slow = resolve({"devices": {"propeller": {"url": "emu://v90",
+                                              "limits": {"max_speed_rad_s": 200.0}},
+                                "rudder": {"url": "emu://sm150"}}})
+    propeller, rudder = slow.actuators.decls
+    assert slow.actuators.device_of("rudder") == "rudder"
+    assert (propeller.kind, rudder.kind) == ("propeller", "rudder")
+    assert slow.actuators.paper is not None
+    assert (propeller.params, rudder.params) == (slow.actuators.paper.propeller,
+                                                 slow.actuators.paper.rudder)
+    assert (propeller.device, propeller.setpoint_min, propeller.setpoint_max) == (
+        "propeller", -200.0, 200.0)
+    assert (rudder.device, rudder.setpoint_min, rudder.setpoint_max) == ("rudder", None, None)
+    alone = resolve({"devices": {"rudder": {"url": "emu://sm150"}}}).actuators.decls[0]
+    assert (alone.setpoint_min, alone.setpoint_max) == (-RATED_SPEED_RAD_S, RATED_SPEED_RAD_S)
+
+
+@pytest.mark.parametrize(("devices", "message"), [
+    ({"rudder": {"url": "emu://sm150", "limits": {"angle_rad": 1.6}}},
+     "'devices.rudder.limits.angle_rad' must be a travel the rudder's physics accepts (rudder "
+     "max_angle_rad must be < pi/2, got 1.6), got 1.6"),
+    ({"thruster": {"url": "emu://v90"}},
+     "'devices.thruster' must be one of the paper's actuators' devices, propeller or rudder (or "
+     "declare the vehicle's actuators as a list under actuators:), got 'thruster'"),
+])
+def test_the_paper_s_mapping_refuses_a_device_it_cannot_drive_in_one_sentence(
+        devices: dict[str, Any], message: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        resolve({"devices": devices})
+    assert str(caught.value) == message
+
+
 def test_hil_check_refuses_two_drives_whose_db_bytes_overlap_on_one_plc() -> None:
     twin = Path(__file__).resolve().parents[1] / "bench_configs" / "v90x2_s7.yaml"
     validate(load_config(twin))

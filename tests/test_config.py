@@ -125,6 +125,31 @@ def test_an_unreadable_or_malformed_file_is_one_sentence_naming_it(
     assert str(caught.value) == f"{path}: the document {expected}"
 
 
+def test_an_override_sets_a_list_element_whole_and_an_empty_value_is_an_empty_string() -> None:
+    data: dict[str, object] = {"name": "x", "faults": [{"a": 1}, {"b": 2}]}
+    apply_overrides(data, ["faults.1={c: 3}", "name="])
+    assert data == {"name": "", "faults": [{"a": 1}, {"c": 3}]}
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("faults.x.tick=3", "'faults.x' must be an index from 0 to 1 into the list, got 'x'"),
+    ("faults.5=3", "'faults.5' must be an index from 0 to 1 into the list, got '5'"),
+    ("faults.-1=3", "'faults.-1' must be an index from 0 to 1 into the list, got '-1'"),
+    ("duration_s.x=3", "'duration_s' must be a mapping to hold 'x', got 5"),
+    ("duration_s.x.y=3", "'duration_s' must be a mapping to hold 'x', got 5"),
+    ("faults.1.b.c=4", "'faults.1.b' must be a mapping to hold 'c', got 2"),
+    ("faults.1.b.c.d=4", "'faults.1.b' must be a mapping to hold 'c', got 2"),
+    ("nokey", "'--set' must be KEY=VALUE with a dotted KEY (such as plant.initial.x=4), got "
+     "'nokey'"),
+])
+def test_an_override_that_cannot_apply_is_one_sentence_naming_its_path(
+        override: str, message: str) -> None:
+    data = {"duration_s": 5, "faults": [{"a": 1}, {"b": 2}]}
+    with pytest.raises(ConfigError) as caught:
+        apply_overrides(data, [override])
+    assert str(caught.value) == message
+
+
 def test_duplicate_key_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     line = check_fails(capsys, str(write(tmp_path, "duration_s: 5\nduration_s: 6\n")))
     assert "duplicate key 'duration_s'" in line and "line 2" in line

@@ -16,6 +16,7 @@ from drivers.base import DeviceStats
 from hil.bench.fault_audit import WATCH_HORIZON_S, audit_run
 from hil.bench.fault_injection import FaultDispatcher, FaultInjector, ProcessHooks
 from hil.bench.fault_schedule import FaultScheduler
+from hil.config.checks import validate
 from hil.config.faults import (
     KILL_EMULATOR,
     FaultSpec,
@@ -26,7 +27,7 @@ from hil.config.faults import (
     parse_fault,
     parse_fault_entry,
 )
-from hil.config.loader import DeviceSpec
+from hil.config.loader import DeviceSpec, resolve
 from hil.data.record import RunRecorder
 from hil.errors import ConfigError, DeviceConnectionError
 
@@ -414,3 +415,71 @@ def test_audit_leaves_a_fault_undetected_past_the_horizon(tmp_path: Path) -> Non
                                      ("device_error", 1, 50.0, {"device": "rudder"})])
     [found] = audit_run(tmp_path, horizon_s=10.0).faults
     assert found.by is None and audit_run(tmp_path, horizon_s=60.0).detected == 1
+
+
+SPEC_GRAMMAR = ("TARGET:KIND@t=SECONDS|tick=N[:NAME=VALUE...] (e.g. "
+                "rudder:drop_replies@t=12:n=1)")
+
+
+@pytest.mark.parametrize(("spec", "message"), [
+    ("rudder:drop_replies", f"'--fault' must be a fault spec {SPEC_GRAMMAR}, got "
+     "'rudder:drop_replies'"),
+    (5, f"'--fault' must be a fault spec {SPEC_GRAMMAR}, got 5"),
+    ("rudder:drop_replies@when=3", "'--fault' must be a fault time t=SECONDS or tick=N after "
+     "'@', got 'when=3'"),
+    ("rudder:drop_replies@t=3=4", "'--fault.t' must be a finite number of seconds >= 0, got "
+     "'3=4'"),
+    ("rudder:drop_replies@t=3:=5", "'--fault' must be NAME=VALUE parameters after the time, "
+     "got '=5'"),
+    ("rudder:drop_replies@t=3:n=", "'--fault' must be NAME=VALUE parameters after the time, "
+     "got 'n='"),
+    ("rudder:drop_replies@t=3:n", "'--fault' must be NAME=VALUE parameters after the time, "
+     "got 'n'"),
+    ("rudder:drop_replies@t=3:n=1:n=2", "'--fault' must be a fault spec naming 'n' once, got "
+     "'rudder:drop_replies@t=3:n=1:n=2'"),
+    ("rudder:drop_replies@tick=-1", "'--fault.tick' must be an integer >= 0, got -1"),
+    ("rudder:drop_replies@t=nan", "'--fault.t' must be a finite number of seconds >= 0, got "
+     "'nan'"),
+])
+def test_a_malformed_fault_spec_is_one_sentence(spec: object, message: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        parse_fault(spec, "--fault")  # type: ignore[arg-type]
+    assert str(caught.value) == message
+
+
+@pytest.mark.parametrize(("entry", "message"), [
+    (5, f"'faults.0' must be a fault spec string {SPEC_GRAMMAR} or a mapping, got 5"),
+    ({"target": 3, "kind": "drop_replies", "t": 1}, "'faults.0.target' must be a string, got 3"),
+    ({"target": "rudder", "kind": "drop_replies"},
+     "'faults.0' must be given exactly one of t (seconds) or tick, got {}"),
+    ({"target": "rudder", "kind": "drop_replies", "t": 1, "tick": 3},
+     "'faults.0' must be given exactly one of t (seconds) or tick, got {'t': 1, 'tick': 3}"),
+    ({"target": "rudder", "kind": "drop_replies", "tick": 1.5},
+     "'faults.0.tick' must be an integer >= 0, got 1.5"),
+])
+def test_a_malformed_fault_entry_is_one_sentence(entry: object, message: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        parse_fault_entry(entry, "faults.0")
+    assert str(caught.value) == message
+
+
+def test_a_parameter_s_value_may_hold_an_equals_sign() -> None:
+    spec = parse_fault("rudder:drop_replies@t=3:note=a=b", "--fault")
+    assert (spec.t_s, spec.tick, spec.params) == (3.0, None, {"note": "a=b"})
+
+
+@pytest.mark.parametrize(("fault", "message"), [
+    ("sonar:drop_replies@t=1", "'faults[0].target' must be one of propeller, rudder, controller, "
+     "plant, got 'sonar'"),
+    ("rudder:drop_replies@t=1", "'faults[0].target' must be a device with an emu:// URL (faults "
+     "are applied by the emulator; 'rudder' is a real address), got 'rudder'"),
+    ("propeller:no_such@t=1", "'faults[0].kind' must be one of clear, cpu_stop, drive_fault, "
+     "heartbeat_freeze, kill_emulator, link_down, reply_latency for propeller, got 'no_such'"),
+    ("propeller:link_down@t=1:n=3", "'faults[0].n' must be a parameter of link_down "
+     "(duration_s), got 3"),
+])
+def test_a_fault_the_bench_cannot_inject_is_one_sentence(fault: str, message: str) -> None:
+    devices = {"propeller": {"url": "emu://v90"}, "rudder": {"url": "/dev/ttyUSB0"}}
+    with pytest.raises(ConfigError) as caught:
+        validate(resolve({"duration_s": 10, "devices": devices, "faults": [fault]}))
+    assert str(caught.value) == f"<config>: {message}"

@@ -49,6 +49,12 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
         ["hil/config/schema.py", "hil/config/loader.py"],
         ["tests/test_config.py", "tests/test_config_tree.py", "tests/test_cli_paths.py",
          "tests/test_vehicles.py", "tests/test_identify_profile.py"]),
+    "config_checks": (
+        ["hil/config/overrides.py", "hil/config/checks.py", "hil/config/faults.py",
+         "hil/config/actuators.py"],
+        ["tests/test_config.py", "tests/test_config_tree.py", "tests/test_actuator_config.py",
+         "tests/test_faults.py", "tests/test_fault_catalogue.py", "tests/test_actuator_roles.py",
+         "tests/test_actuator_kinds.py"]),
     "identify": (
         ["hil/identify/fit.py", "hil/identify/kinds.py", "hil/identify/servo.py",
          "hil/identify/drive.py", "hil/identify/signals.py"],
