@@ -84,10 +84,14 @@ def test_the_byte_count_is_read_where_the_spec_puts_it() -> None:
 
 
 def test_unframeable_starts_are_refused_with_a_reason() -> None:
-    with pytest.raises(rtu.UnframeableError, match="function code 99 is not one"):
+    with pytest.raises(rtu.UnframeableError) as caught:
         rtu.frame_length(frame("01 63 0000"), True)
-    with pytest.raises(rtu.UnframeableError, match="exception bit is set only in replies"):
+    assert str(caught.value) == ("function code 99 is not one of the public Modbus functions "
+                                 "this line can frame")
+    with pytest.raises(rtu.UnframeableError) as caught:
         rtu.frame_length(frame("01 83 02"), True)
+    assert str(caught.value) == ("function code 0x83 in a request: the exception bit is set "
+                                 "only in replies")
     with pytest.raises(rtu.UnframeableError, match="longer than the spec's 256"):
         rtu.frame_length(frame("01 10 0000 0002 F8"), True)
     with pytest.raises(rtu.UnframeableError, match="longer than the spec's 256"):
@@ -110,3 +114,12 @@ def test_crc_matches_a_second_implementation(data: bytes) -> None:
     # pymodbus returns the CRC with the byte sent first as its high byte
     assert rtu.crc16(data) == int.from_bytes(
         FramerRTU.compute_CRC(data).to_bytes(2, "big"), "little")
+
+
+def test_the_spec_s_bounds_are_frames_two_bytes_tell_and_256_is_the_longest() -> None:
+    assert rtu.frame_length(frame("01 06"), True) == 8   # two bytes name a fixed-length FC06
+    assert rtu.frame_length(frame("01 10 0000 0002 F7"), True) == 256   # 247 data bytes
+    assert rtu.frame_length(frame("01 03 FB"), False) == 256
+    shortest = rtu.with_crc(frame("01 81"))   # address, function, CRC: the spec's minimum
+    assert len(shortest) == rtu.MIN_FRAME and rtu.crc_ok(shortest)
+    assert not rtu.crc_ok(shortest[:3])

@@ -45,6 +45,11 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
         ["tests/test_feetech_protocol.py", "tests/test_feetech_vectors.py",
          "tests/test_feetech_decoder.py",
          "tests/test_s7_tags.py", "tests/test_s7_encoding.py"]),
+    "modbus_codecs": (
+        ["drivers/modbus/regmap.py", "drivers/modbus/maps.py", "drivers/modbus/rtu.py",
+         "drivers/modbus/timing.py"],
+        ["tests/test_modbus_regmap.py", "tests/test_modbus_rtu.py", "tests/test_modbus_timing.py",
+         "tests/test_modbus_options.py"]),
     "config": (
         ["hil/config/schema.py", "hil/config/loader.py"],
         ["tests/test_config.py", "tests/test_config_tree.py", "tests/test_cli_paths.py",

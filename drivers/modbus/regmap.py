@@ -236,11 +236,12 @@ def parse_map(raw: Any, key: str, name: str = "custom") -> RegisterMap:
         for required in REQUIRED[kind].get(section, ()):
             if required not in {f.name for f in sections[section]}:
                 raise ConfigError(f"{where}.{required}", f"present (a {kind} map needs it)")
-    everything = sorted((f for fs in sections.values() for f in fs), key=lambda f: f.offset)
-    for a, b in zip(everything, everything[1:], strict=False):
+    everything = sorted(((s, f) for s, fs in sections.items() for f in fs),
+                        key=lambda placed: placed[1].offset)
+    for (_, a), (b_section, b) in zip(everything, everything[1:], strict=False):
         if b.offset < a.end:
-            raise ConfigError(f"{key}.{b.name}", f"clear of {a.name} at register {a.register} "
-                              f"({a.type.count} register(s))", b.register)
+            raise ConfigError(f"{key}.{b_section}.{b.name}", f"clear of {a.name} at register "
+                              f"{a.register} ({a.type.count} register(s))", b.register)
     tick_names = {f.name for f in (*sections["command"], *sections["status"])}
     for f in sections["extra"]:
         if f.name in tick_names:
