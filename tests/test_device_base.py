@@ -3,6 +3,8 @@ wrapping, idempotent open/close, owned resources; and URL-to-backend routing."""
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Mapping
 
 import numpy as np
@@ -11,10 +13,12 @@ import pytest
 import drivers.feetech.driver
 import drivers.modbus.driver
 import drivers.s7.driver  # noqa: F401 - their error classes, for the kind check
-from drivers.base import LATENCY_WINDOW, Device, DeviceStats
+from drivers.base import LATENCY_WINDOW, Device, DeviceStats, limit_setpoint
 from drivers.errors import DeviceConfigError, DeviceError, DeviceFaultError, HeartbeatLostError
 from drivers.feetech.protocol import ChecksumError, WrongIdError
+from drivers.limits import ServoLimits, ServoMounting
 from drivers.modbus.bus import CrcError
+from drivers.models.servo import CENTRE_COUNTS, RAD_PER_COUNT
 from drivers.registry import backend_class, emulator_class, scheme_of
 from hil.errors import (
     ConfigError,
@@ -77,12 +81,14 @@ class Closeable:
 def test_setpoints_are_clamped_before_the_wire_and_counted() -> None:
     with Recorder() as dev:
         dev.exchange({"angle_rad": 3.0})
+        assert dev.sent == {"angle_rad": 0.5}   # what the wire got, for the tick's record
         dev.exchange({"angle_rad": float("nan")})
         dev.exchange({"angle_rad": -0.2})
+        assert dev.sent == {"angle_rad": -0.2}
     assert dev.wire == [0.5, 0.0, -0.2]
     snap = dev.stats.snapshot()
     assert snap["requests"] == 3 and snap["errors"] == 0
-    assert snap["latency_p50_us"] is not None and snap["latency_p50_us"] >= 0
+    assert snap["latency_p50_us"] is not None and 0 <= snap["latency_p50_us"] < 1e6
 
 
 def test_errors_are_counted_by_kind_and_propagate_typed() -> None:
@@ -94,10 +100,13 @@ def test_errors_are_counted_by_kind_and_propagate_typed() -> None:
     dev.raise_next = ProtocolError("dev: bad checksum")
     with pytest.raises(HilError):
         dev.exchange({"angle_rad": 0.1})
+    dev.raise_next = DeviceFaultError("dev: drive fault F07900")
+    with pytest.raises(DeviceError):
+        dev.exchange({"angle_rad": 0.1})
     dev.close()
     assert dev.stats.timeouts == 1
-    assert dev.stats.errors_by_kind == {"timeout": 1, "protocol": 1}
-    assert dev.stats.errors == 2
+    assert dev.stats.errors_by_kind == {"timeout": 1, "protocol": 1, "device": 1}
+    assert dev.stats.errors == 3
 
 
 def test_exchange_on_a_closed_device_is_a_clear_error_and_sends_nothing() -> None:
@@ -194,3 +203,56 @@ def test_every_device_error_declares_its_kind_on_the_class() -> None:
     classes = _error_classes()
     assert len(classes) >= 12
     assert all(isinstance(cls.kind, str) and cls.kind for cls in classes)
+
+
+def test_a_setpoint_is_limited_in_value_and_slope_and_a_bad_one_made_safe() -> None:
+    now = time.monotonic()
+    value, at = limit_setpoint("prop", "speed_rad_s", {"speed_rad_s": 500.0}, 0.0, now - 1.0,
+                               300.0, None)
+    assert value == 300.0 and now <= at <= time.monotonic()
+    assert limit_setpoint("prop", "speed_rad_s", {"speed_rad_s": -500.0}, 0.0, now, 300.0,
+                          None)[0] == -300.0
+    assert limit_setpoint("prop", "speed_rad_s", {"speed_rad_s": math.inf}, 100.0, now, 300.0,
+                          None)[0] == 0.0                      # non-finite: the safe value
+    assert limit_setpoint("prop", "speed_rad_s", {}, 42.0, now, 300.0, None)[0] == 42.0
+    slope, _ = limit_setpoint("prop", "speed_rad_s", {"speed_rad_s": 300.0}, 10.0,
+                              time.monotonic() - 0.1, 300.0, 1000.0)
+    assert 10.0 + 100.0 <= slope <= 10.0 + 100.0 + 1000.0 * 0.05   # 0.1 s at 1000 /s
+    down, _ = limit_setpoint("prop", "speed_rad_s", {"speed_rad_s": -300.0}, 10.0,
+                             time.monotonic() - 0.1, 300.0, 1000.0)
+    assert 10.0 - 100.0 - 1000.0 * 0.05 <= down <= 10.0 - 100.0
+    with pytest.raises(ConfigError) as caught:
+        limit_setpoint("prop", "speed_rad_s", {"angle_rad": 0.1}, 0.0, now, 300.0, None)
+    assert str(caught.value) == "'devices.prop.setpoints' must be only speed_rad_s, got 'angle_rad'"
+
+
+@pytest.mark.parametrize(("centre", "accepted"), [
+    (1000.5, True), (999.5, False), (3094.5, True), (3095.5, False), (2048.0, True)])
+def test_a_servo_mounting_keeps_the_rudder_s_travel_inside_one_encoder_turn(
+        centre: float, accepted: bool) -> None:
+    """A travel of 1000 counts either side of centre: from 1000 the low end is count 0, at
+    3095 the high end is 4095, the encoder's last count."""
+    limits = ServoLimits(angle_rad=1000 * RAD_PER_COUNT)
+    offset = (centre - CENTRE_COUNTS) * RAD_PER_COUNT
+    if accepted:
+        mounting = ServoMounting(zero_offset_rad=offset, limits=limits)
+        assert mounting.centre_counts == pytest.approx(centre)
+        return
+    with pytest.raises(ConfigError) as caught:
+        ServoMounting(zero_offset_rad=offset, limits=limits)
+    assert str(caught.value) == (
+        "'zero_offset_rad' must be an offset whose rudder travel (centre +- limits.angle_rad) "
+        "stays inside one turn of the encoder, counts 0..4095: move the 0/4095 seam with the "
+        f"servo's position offset (address 31) instead, got {offset!r}")
+
+
+def test_safe_state_and_read_reach_an_open_device_only() -> None:
+    with Recorder() as dev:
+        dev.exchange({"angle_rad": 0.3})
+        assert dev.read() == {"angle_rad": 0.3}
+        dev.safe_state()
+        assert dev.wire == [0.3, 0.0]   # the actuator's safe command went out
+    for call in (dev.safe_state, dev.read):
+        with pytest.raises(DeviceConnectionError, match="dev .* is not open"):
+            call()
+    assert dev.wire == [0.3, 0.0]

@@ -50,6 +50,9 @@ TARGETS: dict[str, tuple[list[str], list[str]]] = {
          "drivers/modbus/timing.py"],
         ["tests/test_modbus_regmap.py", "tests/test_modbus_rtu.py", "tests/test_modbus_timing.py",
          "tests/test_modbus_options.py"]),
+    "safety": (
+        ["drivers/base.py", "drivers/limits.py", "drivers/drive_control.py"],
+        ["tests/test_device_base.py", "tests/test_wire_limits.py", "tests/test_s7_driver.py"]),
     "config": (
         ["hil/config/schema.py", "hil/config/loader.py"],
         ["tests/test_config.py", "tests/test_config_tree.py", "tests/test_cli_paths.py",
