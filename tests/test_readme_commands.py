@@ -40,8 +40,7 @@ def test_ci_runs_the_readmes_test_command_in_its_environment() -> None:
     it activates stays active), then lints in that environment."""
     _, tests = quick_start()
     lines = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
-    run = f"{tests} || exit 1"   # any failing step of the chain fails CI
-    assert lines.count(run) == 1 and sum(tests in line for line in lines) == 1
-    after = lines[lines.index(run) + 1:]
-    assert after[:2] == ["ruff check .", "mypy"]
+    assert lines.count(tests) == 1 and sum(tests in line for line in lines) == 1
+    after = lines[lines.index(tests) + 1:]   # any failing step of the chain fails CI:
+    assert after[:3] == ['rc=$?; [ "$rc" -eq 0 ] || exit "$rc"', "ruff check .", "mypy"]
     assert not any("tools/test.py" in line for line in after)

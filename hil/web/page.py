@@ -180,7 +180,7 @@ class Scope:
         """The columns each chart draws (by the chart's id)."""
         self.base = ["t", LATENESS, *(device_latency_column(d) for d in feed.devices)]
         self.streamed: list[str] = []
-        """The columns the browser holds: those the charts draw, the path's, the timing's
+        """The columns the browser holds for the charts: those they draw and the timing's
         (a column chosen later is loaded with its history)."""
         self.source = ColumnDataSource({}, name="ticks")
         self.rate = feed.state.rate_hz or 100.0
@@ -191,6 +191,8 @@ class Scope:
         self.path_every = max(1, math.ceil(self.rate / PATH_RATE_HZ - 1e-9))
         """The path's trail shows every n-th tick (:data:`PATH_RATE_HZ`)."""
         self.path_cursor = 0
+        self.trail_rollover = 10
+        """The trail's points the browser holds (the span's, set with it)."""
         self.trail = ColumnDataSource({"x": [], "y": []}, name="trail")
         self.vehicle = ColumnDataSource({"x": [], "y": []}, name="vehicle")
         self.events_cursor = 0
